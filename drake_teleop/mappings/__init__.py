@@ -1,0 +1,47 @@
+"""Drake-free motion mappings: poses, quaternions, and the mapping methods.
+
+``IterativeMapping`` (paper Section IV), ``FlowMapping`` (Section V) and ``DirectMapping``
+(the baseline) share one contract, defined by :class:`Mapping`.
+"""
+
+from drake_teleop.mappings import quaternion
+from drake_teleop.mappings.base import (
+    FitReport,
+    Mapping,
+    MappingFileError,
+    load_mapping,
+    mapping_errors,
+    register_mapping,
+)
+from drake_teleop.mappings.direct import DirectMapping
+from drake_teleop.mappings.poses import MappingInputError, Poses, check_fit_data
+
+__all__ = [
+    "DirectMapping",
+    "FitReport",
+    "Mapping",
+    "MappingFileError",
+    "MappingInputError",
+    "Poses",
+    "check_fit_data",
+    "load_mapping",
+    "mapping_errors",
+    "quaternion",
+    "register_mapping",
+]
+
+# The learned mappings register themselves on import; they are added here once they exist.
+try:
+    from drake_teleop.mappings.iterative import IterativeMapping  # noqa: F401
+
+    __all__.append("IterativeMapping")
+except ImportError as _e:  # pragma: no cover - only while the module is being written
+    if "drake_teleop.mappings.iterative" not in str(_e):
+        raise
+try:
+    from drake_teleop.mappings.flow import FlowMapping  # noqa: F401
+
+    __all__.append("FlowMapping")
+except ImportError as _e:  # pragma: no cover
+    if "drake_teleop.mappings.flow" not in str(_e):
+        raise

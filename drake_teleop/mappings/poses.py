@@ -1,0 +1,149 @@
+"""Sets of poses (positions and unit quaternions) and the input checks shared by all mappings."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_teleop.mappings import quaternion as quat
+
+#: Quaternions whose norm is within this of 1 are normalised; farther ones are rejected.
+UNIT_NORM_TOLERANCE = 1e-6
+
+
+class MappingInputError(ValueError):
+    """An argument to a mapping (fit data or evaluation input) is malformed."""
+
+
+def check_finite(a: np.ndarray, name: str) -> None:
+    if not np.isfinite(a).all():
+        bad = np.argwhere(~np.isfinite(a))[0]
+        raise MappingInputError(f"{name} contains a non-finite value (NaN or inf) at index "
+                                f"{tuple(int(i) for i in bad)}")
+
+
+def as_unit_quaternions(q, name: str, *, count: int | None = None, planar: bool = False):
+    """Validated ``(M, 4)`` unit quaternions (normalised within tolerance)."""
+    q = np.asarray(q, dtype=float)
+    if q.ndim == 1:
+        q = q[None, :]
+    if q.ndim != 2 or q.shape[1] != 4:
+        raise MappingInputError(f"{name} must have shape (M, 4) or (4,) [w, x, y, z]; got "
+                                f"{np.shape(q)}")
+    if count is not None and q.shape[0] != count:
+        raise MappingInputError(f"{name} has {q.shape[0]} rows but the positions have {count}")
+    check_finite(q, name)
+    n = np.sqrt(np.einsum("ij,ij->i", q, q))
+    off = np.abs(n - 1.0)
+    if off.max() > UNIT_NORM_TOLERANCE:
+        i = int(np.argmax(off))
+        raise MappingInputError(
+            f"{name}[{i}] has norm {n[i]:.9g}; unit quaternions must have norm 1 within "
+            f"{UNIT_NORM_TOLERANCE:g} (normalise them first)")
+    q = q / n[:, None]
+    if planar and np.abs(q[:, 1:3]).max() > UNIT_NORM_TOLERANCE:
+        i = int(np.argmax(np.abs(q[:, 1:3]).max(axis=1)))
+        raise MappingInputError(f"{name}[{i}] = {q[i]} is not a rotation about z, which a 2D "
+                                "mapping requires (x and y parts must be 0)")
+    return q
+
+
+def as_points(p, dim: int | None, name: str):
+    """Validated ``(M, D)`` float array and whether the input was a single ``(D,)`` point."""
+    p = np.asarray(p, dtype=float)
+    single = p.ndim == 1
+    if single:
+        p = p[None, :]
+    if p.ndim != 2 or (dim is not None and p.shape[1] != dim) or p.shape[0] == 0:
+        want = f"(M, {dim}) or ({dim},)" if dim is not None else "(M, D) with D in {2, 3}"
+        raise MappingInputError(f"{name} must have shape {want}; got {np.shape(p)}")
+    check_finite(p, name)
+    return p, single
+
+
+def as_vectors(v, count: int, width: int, name: str) -> np.ndarray:
+    """Validated ``(count, width)`` float array (a single ``(width,)`` row is accepted)."""
+    v = np.asarray(v, dtype=float)
+    if v.ndim == 1:
+        v = v[None, :]
+    if v.shape != (count, width):
+        raise MappingInputError(f"{name} must have shape ({count}, {width}) to match the poses; "
+                                f"got {np.shape(v)}")
+    check_finite(v, name)
+    return v
+
+
+@dataclass(frozen=True, init=False)
+class Poses:
+    """``N`` poses in ``D`` = 2 or 3 dimensions.
+
+    Attributes:
+        positions: ``(N, D)`` positions in metres.
+        quaternions: ``(N, 4)`` unit quaternions ``[w, x, y, z]``; in 2D rotations about z.
+    """
+
+    positions: np.ndarray
+    quaternions: np.ndarray
+
+    def __init__(self, positions, quaternions=None):
+        p = np.asarray(positions, dtype=float)
+        if p.ndim != 2 or p.shape[1] not in (2, 3) or p.shape[0] == 0:
+            raise MappingInputError(
+                f"positions must have shape (N, D) with N >= 1 and D in {{2, 3}}; got "
+                f"{np.shape(positions)}")
+        check_finite(p, "positions")
+        if quaternions is None:
+            q = np.tile(quat.IDENTITY, (p.shape[0], 1))
+        else:
+            q = as_unit_quaternions(quaternions, "quaternions", count=p.shape[0],
+                                    planar=p.shape[1] == 2)
+        p = p.copy()
+        p.flags.writeable = False
+        q.flags.writeable = False
+        object.__setattr__(self, "positions", p)
+        object.__setattr__(self, "quaternions", q)
+
+    @classmethod
+    def from_yaw(cls, positions, yaw) -> Poses:
+        """Planar poses from ``(N, 2)`` positions and ``(N,)`` yaw angles in radians."""
+        return cls(positions, quat.from_yaw(np.asarray(yaw, dtype=float)))
+
+    @property
+    def dim(self) -> int:
+        return self.positions.shape[1]
+
+    def __len__(self) -> int:
+        return self.positions.shape[0]
+
+    def __repr__(self) -> str:
+        return f"Poses(N={len(self)}, D={self.dim})"
+
+
+def check_fit_data(local: Poses, remote: Poses) -> None:
+    """Reject fit data no function can fit, before any training starts."""
+    for name, poses in (("local", local), ("remote", remote)):
+        if not isinstance(poses, Poses):
+            raise MappingInputError(f"{name} must be a Poses, got {type(poses).__name__}")
+    if len(local) != len(remote):
+        raise MappingInputError(f"local has {len(local)} poses but remote has {len(remote)}; "
+                                "they must correspond one to one")
+    if len(local) < 2:
+        raise MappingInputError(f"a mapping needs at least 2 pose pairs; got {len(local)}")
+    if local.dim != remote.dim:
+        raise MappingInputError(f"local poses are {local.dim}D but remote poses are "
+                                f"{remote.dim}D")
+    # Identical local points must ask for the same target: position and orientation offset.
+    p = local.positions
+    order = np.lexsort(p.T[::-1])
+    same = np.all(p[order[1:]] == p[order[:-1]], axis=1)
+    offsets = quat.multiply(remote.quaternions, quat.conjugate(local.quaternions))
+    for k in np.flatnonzero(same):
+        i, j = order[k], order[k + 1]
+        dp = np.linalg.norm(remote.positions[i] - remote.positions[j])
+        dq = quat.angle(offsets[i], offsets[j])
+        if dp > 1e-12 or dq > 1e-9:
+            raise MappingInputError(
+                f"local poses {i} and {j} have the same position {p[i].tolist()} but different "
+                f"remote targets (position differs by {dp:.3g} m, orientation offset by "
+                f"{dq:.3g} rad); no function can map one point to two")
