@@ -14,11 +14,13 @@ from drake_teleop.mappings.base import (
     register_mapping,
 )
 from drake_teleop.mappings.direct import DirectMapping
+from drake_teleop.mappings.iterative import IterativeMapping
 from drake_teleop.mappings.poses import MappingInputError, Poses, check_fit_data
 
 __all__ = [
     "DirectMapping",
     "FitReport",
+    "IterativeMapping",
     "Mapping",
     "MappingFileError",
     "MappingInputError",
@@ -30,14 +32,7 @@ __all__ = [
     "register_mapping",
 ]
 
-# The learned mappings register themselves on import; they are added here once they exist.
-try:
-    from drake_teleop.mappings.iterative import IterativeMapping  # noqa: F401
-
-    __all__.append("IterativeMapping")
-except ImportError as _e:  # pragma: no cover - only while the module is being written
-    if "drake_teleop.mappings.iterative" not in str(_e):
-        raise
+# FlowMapping registers itself on import; it is added here once it exists.
 try:
     from drake_teleop.mappings.flow import FlowMapping  # noqa: F401
 

@@ -134,7 +134,17 @@ class Mapping(abc.ABC):
                     fit_report: FitReport | None) -> Mapping:
         """Rebuild from what ``_arrays`` and ``_config`` returned."""
 
-    # Fused velocity paths; subclasses may override these for speed.
+    # Fused paths; subclasses may override these for speed.
+    def _forward_pose(self, p, q):
+        """``(phi_x(p), g(p) * q)``."""
+        p2, g = self._pose(p)
+        return p2, quat.multiply(g, q)
+
+    def _backward_pose(self, p2, q2):
+        """``(p, conj(g(p)) * q2)`` with ``p = phi_x^-1(p2)``."""
+        p, g = self._inverse_pose(p2)
+        return p, quat.multiply(quat.conjugate(g), q2)
+
     def _forward_velocity(self, p, v, w):
         _, g, J, W = self._derivatives(p)
         v2 = np.einsum("mij,mj->mi", J, v)
@@ -177,16 +187,14 @@ class Mapping(abc.ABC):
         """
         P, single = self._points(p, "p")
         Q = self._quats(q, len(P), "q")
-        p2, g = self._pose(P)
-        q2 = quat.multiply(g, Q)
+        p2, q2 = self._forward_pose(P, Q)
         return (p2[0], q2[0]) if single else (p2, q2)
 
     def backward(self, p2, q2):
         """Map remote poses back to local poses: ``(phi_x^-1(p2), conj(g(p)) * q2)``."""
         P2, single = self._points(p2, "p2")
         Q2 = self._quats(q2, len(P2), "q2")
-        p, g = self._inverse_pose(P2)
-        q = quat.multiply(quat.conjugate(g), Q2)
+        p, q = self._backward_pose(P2, Q2)
         return (p[0], q[0]) if single else (p, q)
 
     def jacobian(self, p):

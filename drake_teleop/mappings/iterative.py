@@ -1,0 +1,366 @@
+"""The iterative mapping of the paper's Section IV: fast diffeomorphic matching (Perrin and
+Schlehuber-Caissier 2016) extended to orientation (Algorithm 1)."""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from typing import Any
+
+import numpy as np
+
+from drake_teleop.mappings import _iterative_kernels as kern
+from drake_teleop.mappings.base import FitReport, Mapping, mapping_errors, register_mapping
+from drake_teleop.mappings.poses import MappingInputError, Poses, check_fit_data
+
+#: Default cap on the number of layers (one translation and/or one rotation each).
+DEFAULT_MAX_KERNELS = 20000
+
+# rho_2 is searched over log(rho_2) in [log(RHO2_LO_FACTOR / L), log(RHO2_HI_FACTOR / d)],
+# L the diameter of the fitted local points and d their smallest non-zero distance.
+RHO2_LO_FACTOR = 1e-2
+RHO2_HI_FACTOR = 3.0
+
+# Placeholder for the compiled pose loops when no orientation is applied.
+_NO_QUATERNIONS = np.zeros((0, 4))
+
+
+def _check_param(name: str, value, lo: float, hi: float, *, lo_open=True, hi_open=False):
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise MappingInputError(f"{name} must be a number, got {value!r}") from None
+    ok = math.isfinite(x) and (x > lo if lo_open else x >= lo) and (x < hi if hi_open else x <= hi)
+    if not ok:
+        raise MappingInputError(
+            f"{name} must lie in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+            f"; got {value!r}"
+        )
+    return x
+
+
+def _rho2_interval(p: np.ndarray) -> tuple[float, float]:
+    diff = p[:, None, :] - p[None, :, :]
+    dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+    nonzero = dist[dist > 0.0]
+    # check_fit_data admits repeated points only with equal targets; all repeated means
+    # one distinct point, where any rho_2 works.
+    diameter = float(nonzero.max()) if nonzero.size else 1.0
+    d_min = float(nonzero.min()) if nonzero.size else 1.0
+    return RHO2_LO_FACTOR / diameter, RHO2_HI_FACTOR / d_min
+
+
+@register_mapping
+class IterativeMapping(Mapping):
+    """A composition of locally weighted rotations and translations (paper Section IV).
+
+    With ``z_0 = x`` and ``K`` layers,
+
+        z_j = z_{j-1} + exp(-rho1_j^2 ||z_{j-1} - c1_j||^2) v1_j,     phi_x(x) = z_K,
+        g(x) = prod_{j = K..1} v2_j ** exp(-rho2_j^2 ||z_{j-1} - c2_j||^2),
+
+    (latest factor on the left), ``q' = g(x) * q``. Each translation satisfies the paper's
+    bound ``rho1_j < mu * e^(1/2) / (sqrt(2) ||v1_j||)``, so every layer, and hence
+    ``phi_x``, is a diffeomorphism (``det J > 0`` everywhere).
+
+    Far from every fitted point all kernels vanish, so the mapping tends to the identity:
+    positions and orientations pass through unchanged and velocities map one to one. Only
+    the neighbourhood of the objects (a few kernel widths ``1/rho``) is distorted.
+
+    Backward mapping inverts the translations in reverse order, each along its direction
+    ``v1_j`` by a safeguarded Newton solve of one scalar equation; the Jacobian ``J`` and the
+    angular-velocity map ``W`` are exact (chain rule through every layer). The evaluation
+    loops are compiled with numba (cached on disk after the first run).
+
+    Use :meth:`fit` to build one; the constructor takes already fitted layer parameters.
+
+    Args:
+        c1: ``(K, D)`` translation centres.
+        v1: ``(K, D)`` translation directions (a zero row: that layer has no translation).
+        rho1: ``(K,)`` translation kernel widths (0 where there is no translation).
+        c2: ``(K, D)`` rotation centres.
+        r2: ``(K, 3)`` ``log v2_j`` (half the rotation angle times the axis; zero row: no
+            rotation). In 2D only the z part may be non-zero.
+        rho2: ``(K,)`` rotation kernel widths.
+        config: fit settings kept for reference (saved with the mapping).
+        fit_report: how the fit went.
+    """
+
+    kind = "iterative"
+
+    def __init__(
+        self,
+        c1,
+        v1,
+        rho1,
+        c2,
+        r2,
+        rho2,
+        *,
+        config: dict[str, Any] | None = None,
+        fit_report: FitReport | None = None,
+    ):
+        arrays = {"c1": c1, "v1": v1, "rho1": rho1, "c2": c2, "r2": r2, "rho2": rho2}
+        a = {}
+        for name, value in arrays.items():
+            try:
+                a[name] = np.ascontiguousarray(value, dtype=np.float64)
+            except (TypeError, ValueError) as e:
+                raise MappingInputError(f"{name} is not a numeric array: {e}") from e
+        c1 = a["c1"]
+        if c1.ndim != 2 or c1.shape[1] not in (2, 3):
+            raise MappingInputError(f"c1 must have shape (K, D) with D in {{2, 3}}; got {c1.shape}")
+        K, D = c1.shape
+        want = {"c1": (K, D), "v1": (K, D), "rho1": (K,), "c2": (K, D), "r2": (K, 3), "rho2": (K,)}
+        for name, shape in want.items():
+            if a[name].shape != shape:
+                raise MappingInputError(
+                    f"{name} must have shape {shape} (K = {K} layers, D = {D}); got {a[name].shape}"
+                )
+            if not np.isfinite(a[name]).all():
+                raise MappingInputError(f"{name} contains a non-finite value")
+        v1, rho1, r2, rho2 = a["v1"], a["rho1"], a["r2"], a["rho2"]
+        vn = np.linalg.norm(v1, axis=1)
+        has_t = vn > 0.0
+        if (rho1 < 0).any() or (rho1[~has_t] != 0).any() or (rho1[has_t] <= 0).any():
+            raise MappingInputError("rho1 must be > 0 where v1 is non-zero and 0 elsewhere")
+        # The diffeomorphism condition of every translation layer, needed by the inverse.
+        bound = np.sqrt(np.e / 2.0) / np.where(has_t, vn, 1.0)
+        bad = np.flatnonzero(has_t & (rho1 >= bound))
+        if bad.size:
+            j = int(bad[0])
+            raise MappingInputError(
+                f"layer {j}: rho1 = {rho1[j]:.6g} breaks the diffeomorphism bound "
+                f"rho1 < e^(1/2) / (sqrt(2) ||v1||) = {bound[j]:.6g}"
+            )
+        rn = np.linalg.norm(r2, axis=1)
+        if (rn >= np.pi / 2).any():
+            raise MappingInputError("every ||r2|| = ||log v2|| must be below pi/2")
+        has_r = rn > 0.0
+        if (rho2 < 0).any() or (rho2[has_r] <= 0).any():
+            raise MappingInputError("rho2 must be > 0 where r2 is non-zero")
+        if D == 2 and np.abs(r2[:, :2]).max(initial=0.0) > 0.0:
+            raise MappingInputError("a 2D mapping rotates about z only: r2[:, :2] must be 0")
+        super().__init__(D, fit_report)
+        self._c1, self._v1, self._rho1 = c1, v1, rho1
+        self._c2, self._r2, self._rho2 = a["c2"], r2, np.where(has_r, rho2, 0.0)
+        self._settings = dict(config or {})
+        L = np.zeros((K, kern.layer_columns(D)))
+        L[:, :D] = c1
+        L[:, D : 2 * D] = v1
+        L[:, 2 * D] = rho1**2
+        L[:, 2 * D + 1 : 3 * D + 1] = a["c2"]
+        L[:, 3 * D + 1 : 3 * D + 4] = r2
+        L[:, 3 * D + 4] = rn
+        L[:, 3 * D + 5] = np.where(has_r, rho2, 0.0) ** 2
+        self._L = L
+
+    # ----------------------------------------------------------------- fitting
+    @classmethod
+    def fit(
+        cls,
+        local: Poses,
+        remote: Poses,
+        mu: float = 0.6,
+        beta_position: float = 0.95,
+        beta_orientation: float = 0.9,
+        position_tolerance: float = 1e-3,
+        orientation_tolerance: float = 0.025,
+        max_kernels: int = DEFAULT_MAX_KERNELS,
+        progress: bool = False,
+    ) -> IterativeMapping:
+        """Algorithm 1 of the paper: add layers until both mean errors meet their tolerance.
+
+        Each iteration takes the worst point in position (``m``) and in orientation
+        (``n``), centres a translation at ``z_m`` with direction
+        ``v1 = beta_position (x'_m - z_m)`` and a rotation at ``z_n`` with direction
+        ``v2 = (q'_n * conj(qhat_n)) ** beta_orientation``, and picks each width by a
+        bounded scalar (Brent) minimisation of the mean error: ``rho1`` on
+        ``(0, mu * rho_max(v1))`` and ``rho2`` over ``log rho2`` in
+        ``[log(0.01 / L), log(3 / d)]`` (``L``: diameter of the local points, ``d``: their
+        smallest non-zero distance), i.e. from a kernel flat over the whole data to one
+        that reaches the nearest other point with weight ``e^-9``. Once one error is within
+        its tolerance, that kind of kernel is no longer added.
+
+        Args:
+            local, remote: corresponding poses (``x_i, q_i`` and ``x'_i, q'_i``).
+            mu: in (0, 1); fraction of the diffeomorphism bound on ``rho1``.
+            beta_position, beta_orientation: in (0, 1]; step fractions toward the target.
+            position_tolerance: mean position error to reach, metres.
+            orientation_tolerance: mean full rotation angle error to reach, radians.
+            max_kernels: cap on the number of layers.
+            progress: show a tqdm progress bar.
+
+        Returns:
+            The fitted mapping; ``fit_report.kernels`` is the number of layers.
+
+        Warns:
+            UserWarning: the cap was reached before both tolerances (``converged=False``).
+        """
+        check_fit_data(local, remote)
+        mu = _check_param("mu", mu, 0.0, 1.0, hi_open=True)
+        beta1 = _check_param("beta_position", beta_position, 0.0, 1.0)
+        beta2 = _check_param("beta_orientation", beta_orientation, 0.0, 1.0)
+        tol_p = _check_param("position_tolerance", position_tolerance, 0.0, math.inf)
+        tol_q = _check_param("orientation_tolerance", orientation_tolerance, 0.0, math.inf)
+        if (
+            isinstance(max_kernels, bool)
+            or not isinstance(max_kernels, int | np.integer)
+            or max_kernels < 1
+        ):
+            raise MappingInputError(f"max_kernels must be a positive integer, got {max_kernels!r}")
+        max_kernels = int(max_kernels)
+        t0 = time.perf_counter()
+        D = local.dim
+        Zx = np.array(local.positions, dtype=np.float64, order="C")
+        Zq = np.array(local.quaternions, dtype=np.float64, order="C")
+        Bx = np.ascontiguousarray(remote.positions, dtype=np.float64)
+        Bq = np.ascontiguousarray(remote.quaternions, dtype=np.float64)
+        rho2_lo, rho2_hi = _rho2_interval(Zx)
+        # Grown in chunks so that a generous cap costs no memory up front.
+        L = np.zeros((min(max_kernels, 1024), kern.layer_columns(D)))
+        stats = np.zeros(3)
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=max_kernels, desc="iterative fit", unit="kernel")
+        K = 0
+        evals = 0
+        chunk = 256 if progress else 1024
+        while K < max_kernels:
+            stop = min(K + chunk, max_kernels)
+            if stop > L.shape[0]:
+                grown = min(max(2 * L.shape[0], stop), max_kernels)
+                L = np.vstack([L, np.zeros((grown - L.shape[0], L.shape[1]))])
+            new_K = int(
+                kern.fit_layers(
+                    Zx,
+                    Zq,
+                    Bx,
+                    Bq,
+                    L,
+                    K,
+                    stop,
+                    mu,
+                    beta1,
+                    beta2,
+                    tol_p,
+                    tol_q,
+                    math.log(rho2_lo),
+                    math.log(rho2_hi),
+                    stats,
+                )
+            )
+            evals += int(stats[2])
+            if bar is not None:
+                bar.update(new_K - K)
+                bar.set_postfix(position_m=f"{stats[0]:.2e}", angle_rad=f"{stats[1]:.2e}")
+            done = new_K < stop
+            K = new_K
+            if done:
+                break
+        if bar is not None:
+            bar.close()
+        L = L[:K]
+        train_time = time.perf_counter() - t0
+        c1, v1 = L[:, :D], L[:, D : 2 * D]
+        rho1 = np.sqrt(L[:, 2 * D])
+        c2, r2 = L[:, 2 * D + 1 : 3 * D + 1], L[:, 3 * D + 1 : 3 * D + 4]
+        rho2 = np.sqrt(L[:, 3 * D + 5])
+        config = {
+            "mu": mu,
+            "beta_position": beta1,
+            "beta_orientation": beta2,
+            "position_tolerance": tol_p,
+            "orientation_tolerance": tol_q,
+            "max_kernels": max_kernels,
+            "rho2_interval": [rho2_lo, rho2_hi],
+        }
+        m = cls(c1, v1, rho1, c2, r2, rho2, config=config)
+        ep, eq = mapping_errors(m, local, remote)
+        converged = bool(ep.mean() <= tol_p and eq.mean() <= tol_q)
+        m._fit_report = FitReport(
+            position_error_m=float(ep.mean()),
+            orientation_error_rad=float(eq.mean()),
+            train_time_s=train_time,
+            converged=converged,
+            kernels=K,
+            iterations=K,
+            max_position_error_m=float(ep.max()),
+            max_orientation_error_rad=float(eq.max()),
+            extra={
+                "translations": int(np.count_nonzero(rho1)),
+                "rotations": int(np.count_nonzero(rho2)),
+                "objective_evaluations": evals,
+            },
+        )
+        if not converged:
+            warnings.warn(
+                f"IterativeMapping.fit stopped at max_kernels={max_kernels} before reaching "
+                f"the tolerances: mean position error {ep.mean():.3g} m (tolerance "
+                f"{tol_p:g}), mean rotation angle error {eq.mean():.3g} rad (tolerance "
+                f"{tol_q:g})",
+                stacklevel=2,
+            )
+        return m
+
+    # ----------------------------------------------------------------- evaluation
+    @property
+    def num_kernels(self) -> int:
+        """Number of layers ``K``."""
+        return self._L.shape[0]
+
+    def _pose(self, p):
+        return kern.pose(self._L, np.ascontiguousarray(p), _NO_QUATERNIONS, False)
+
+    def _inverse_pose(self, p2):
+        return kern.inverse_pose(self._L, np.ascontiguousarray(p2), _NO_QUATERNIONS, False)
+
+    def _forward_pose(self, p, q):
+        return kern.pose(self._L, np.ascontiguousarray(p), np.ascontiguousarray(q), True)
+
+    def _backward_pose(self, p2, q2):
+        return kern.inverse_pose(self._L, np.ascontiguousarray(p2), np.ascontiguousarray(q2), True)
+
+    def _derivatives(self, p):
+        return kern.derivatives(self._L, np.ascontiguousarray(p))
+
+    def _forward_velocity(self, p, v, w):
+        return kern.forward_velocity(
+            self._L, np.ascontiguousarray(p), np.ascontiguousarray(v), np.ascontiguousarray(w)
+        )
+
+    def _backward_velocity(self, p2, v2, w2):
+        return kern.backward_velocity(
+            self._L, np.ascontiguousarray(p2), np.ascontiguousarray(v2), np.ascontiguousarray(w2)
+        )
+
+    # ----------------------------------------------------------------- files
+    def _arrays(self):
+        return {
+            "c1": self._c1,
+            "v1": self._v1,
+            "rho1": self._rho1,
+            "c2": self._c2,
+            "r2": self._r2,
+            "rho2": self._rho2,
+        }
+
+    def _config(self):
+        return self._settings
+
+    @classmethod
+    def _from_saved(cls, dim, config, arrays, fit_report):
+        names = ("c1", "v1", "rho1", "c2", "r2", "rho2")
+        missing = [n for n in names if n not in arrays]
+        if missing:
+            raise MappingInputError(f"iterative mapping file lacks arrays {missing}")
+        for n in names:
+            if arrays[n].dtype.kind not in "fiu":
+                raise MappingInputError(f"array {n} has non-numeric dtype {arrays[n].dtype}")
+        c1 = arrays["c1"]
+        if c1.ndim != 2 or c1.shape[1] != dim:
+            raise MappingInputError(f"c1 has shape {c1.shape}; expected (K, {dim})")
+        return cls(*(arrays[n] for n in names), config=config, fit_report=fit_report)
