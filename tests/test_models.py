@@ -1,0 +1,235 @@
+"""Tests of our Panda and valve models (drake_teleop.models, drake_teleop.systems.valve)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.geometry import SceneGraph
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.parsing import PackageMap, Parser
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.tree import BodyIndex
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from drake_teleop import models
+from drake_teleop.models import (
+    PANDA_ARM_URL,
+    PANDA_FINGER_MAX,
+    PANDA_HAND_URL,
+    PANDA_Q_HOME,
+    PANDA_Q_MAX,
+    PANDA_Q_MIN,
+    PANDA_TAU_MAX,
+    PANDA_V_MAX,
+    add_model_package,
+    add_panda,
+)
+
+# Franka's modified Denavit-Hartenberg table (Craig convention), rows (a, d, alpha) for
+# joints 1..7 and the flange; frame i = frame i-1 * RotX(alpha) TransX(a) RotZ(q) TransZ(d).
+_DH = [
+    (0.0, 0.333, 0.0),
+    (0.0, 0.0, -np.pi / 2),
+    (0.0, 0.316, np.pi / 2),
+    (0.0825, 0.0, np.pi / 2),
+    (-0.0825, 0.384, -np.pi / 2),
+    (0.0, 0.0, np.pi / 2),
+    (0.088, 0.0, np.pi / 2),
+    (0.0, 0.107, 0.0),  # flange, no joint
+]
+
+
+def _dh_flange(q: np.ndarray) -> np.ndarray:
+    """4x4 pose of the flange in the base frame, plain numpy, from the DH table."""
+    T = np.eye(4)
+    for i, (a, d, alpha) in enumerate(_DH):
+        theta = q[i] if i < 7 else 0.0
+        ca, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(theta), np.sin(theta)
+        A = np.array(
+            [
+                [ct, -st, 0.0, a],
+                [st * ca, ct * ca, -sa, -d * sa],
+                [st * sa, ct * sa, ca, d * ca],
+                [0.0, 0.0, 0.0, 1.0],
+            ]
+        )
+        T = T @ A
+    return T
+
+
+def _panda_diagram(time_step=0.001, X_WB=None, q0=None):
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step)
+    handles = add_panda(plant, X_WB=X_WB, q0=q0)
+    plant.Finalize()
+    return builder, plant, scene_graph, handles
+
+
+CONFIGS = [
+    PANDA_Q_HOME,
+    np.array([0.0, 0.0, 0.0, -0.0698, 0.0, 0.0, 0.0]),
+    np.array([0.5, 0.3, -0.2, -1.8, 0.3, 2.0, 0.5]),
+    np.array([-1.0, -0.2, 0.4, -2.4, -0.5, 2.6, -1.2]),
+    np.array([2.0, 1.2, -2.5, -0.7, 2.2, 0.4, -2.6]),
+]
+
+
+def test_package_uris_resolve_locally():
+    package_map = add_model_package(PackageMap.MakeEmpty())
+    assert package_map.GetPath(models.PACKAGE_NAME) == str(models.models_dir())
+    for url in (PANDA_ARM_URL, PANDA_HAND_URL):
+        path = package_map.ResolveUrl(url)
+        assert path.startswith(str(models.models_dir())) and path.endswith(".urdf")
+    # Registering again is idempotent; a conflicting folder is refused.
+    add_model_package(package_map)
+    other = PackageMap.MakeEmpty()
+    other.Add(models.PACKAGE_NAME, "/tmp")
+    with pytest.raises(ValueError, match="already registered"):
+        add_model_package(other)
+    with pytest.raises(TypeError):
+        add_model_package("models/")
+
+
+def test_models_parse_strictly_without_warnings(caplog):
+    plant = MultibodyPlant(0.001)
+    scene_graph = SceneGraph()  # must outlive the parser
+    plant.RegisterAsSourceForSceneGraph(scene_graph)
+    parser = Parser(plant, scene_graph)
+    parser.SetStrictParsing()  # any parser warning becomes an exception
+    add_model_package(parser)
+    with caplog.at_level("WARNING", logger="drake"):
+        parser.AddModels(url=PANDA_ARM_URL)
+        parser.AddModels(url=PANDA_HAND_URL)
+    assert not [r for r in caplog.records if r.levelname in ("WARNING", "ERROR")]
+
+
+def test_panda_structure_actuators_limits():
+    _, plant, _, h = _panda_diagram()
+    assert plant.num_actuated_dofs(h.arm) == 7
+    assert plant.num_actuated_dofs(h.hand) == 2
+    assert plant.get_actuation_input_port(h.arm).size() == 7
+    assert plant.get_actuation_input_port(h.hand).size() == 2
+    assert plant.num_positions() == 9
+    for i, name in enumerate(h.arm_joint_names):
+        joint = plant.GetJointByName(name, h.arm)
+        np.testing.assert_allclose(joint.position_lower_limits(), [PANDA_Q_MIN[i]])
+        np.testing.assert_allclose(joint.position_upper_limits(), [PANDA_Q_MAX[i]])
+        np.testing.assert_allclose(joint.velocity_upper_limits(), [PANDA_V_MAX[i]])
+        actuator = plant.GetJointActuatorByName(f"panda_motor{i + 1}", h.arm)
+        assert actuator.joint().name() == name
+        assert actuator.effort_limit() == pytest.approx(PANDA_TAU_MAX[i])
+    for name in h.finger_joint_names:
+        joint = plant.GetJointByName(name, h.hand)
+        np.testing.assert_allclose(joint.position_lower_limits(), [0.0])
+        np.testing.assert_allclose(joint.position_upper_limits(), [0.04])
+    for i in range(plant.num_bodies()):
+        body = plant.get_body(BodyIndex(i))
+        if body.index() != plant.world_body().index():
+            assert body.default_spatial_inertia().IsPhysicallyValid(), body.name()
+    gaz_masses = [4.970684, 0.646926, 3.228604, 3.587895, 1.225946, 1.666555, 0.735522]
+    for i, m in enumerate(gaz_masses, start=1):
+        assert plant.GetBodyByName(f"panda_link{i}").default_mass() == pytest.approx(m)
+    assert plant.GetBodyByName("panda_hand").default_mass() == pytest.approx(0.73)
+
+
+@pytest.mark.parametrize("q", CONFIGS, ids=range(len(CONFIGS)))
+def test_flange_and_tcp_match_dh_table(q):
+    X_WB = RigidTransform(RollPitchYaw(0.1, -0.2, 0.3), [0.4, -0.1, 0.75])
+    _, plant, _, h = _panda_diagram(X_WB=X_WB)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, h.arm, q)
+    X_BF = plant.CalcRelativeTransform(context, h.base_frame, h.flange_frame)
+    np.testing.assert_allclose(X_BF.GetAsMatrix4(), _dh_flange(q), atol=1e-12)
+    X_WF = plant.CalcRelativeTransform(context, plant.world_frame(), h.flange_frame)
+    np.testing.assert_allclose(X_WF.GetAsMatrix4(), X_WB.GetAsMatrix4() @ _dh_flange(q), atol=1e-12)
+    # TCP: hand turned -45 deg about the flange z axis, then 0.1034 m along it.
+    c, s = np.cos(-np.pi / 4), np.sin(-np.pi / 4)
+    T_FE = np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0.1034], [0, 0, 0, 1.0]])
+    X_BE = plant.CalcRelativeTransform(context, h.base_frame, h.end_effector_frame)
+    np.testing.assert_allclose(X_BE.GetAsMatrix4(), _dh_flange(q) @ T_FE, atol=1e-12)
+
+
+def test_home_pose_is_reasonable_and_has_no_self_contact():
+    builder, plant, scene_graph, h = _panda_diagram()
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyContextFromRoot(context)
+    np.testing.assert_allclose(plant.GetPositions(plant_context, h.arm), PANDA_Q_HOME)
+    np.testing.assert_allclose(plant.GetPositions(plant_context, h.hand), [PANDA_FINGER_MAX] * 2)
+    X_WE = plant.CalcRelativeTransform(plant_context, plant.world_frame(), h.end_effector_frame)
+    # Franka's ready pose: TCP ~0.31 m in front of the base, ~0.49 m up, pointing down.
+    np.testing.assert_allclose(X_WE.translation(), [0.307, 0.0, 0.487], atol=2e-3)
+    assert X_WE.rotation().matrix()[:, 2] @ [0, 0, -1] > 0.999
+    for q in CONFIGS:
+        plant.SetPositions(plant_context, h.arm, q)
+        query = scene_graph.get_query_output_port().Eval(scene_graph.GetMyContextFromRoot(context))
+        assert not query.HasCollisions(), q
+
+
+@pytest.mark.parametrize("q", CONFIGS[:3], ids=range(3))
+def test_mass_matrix_symmetric_positive_definite(q):
+    _, plant, _, h = _panda_diagram()
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, h.arm, q)
+    M = plant.CalcMassMatrix(context)
+    np.testing.assert_allclose(M, M.T, atol=1e-12)
+    assert np.linalg.eigvalsh(M).min() > 1e-6
+
+
+def test_add_panda_rejects_bad_input():
+    plant = MultibodyPlant(0.001)
+    with pytest.raises(ValueError, match="7 .*or 9"):
+        add_panda(plant, q0=np.zeros(6))
+    with pytest.raises(ValueError, match="panda_joint4"):
+        add_panda(plant, q0=np.zeros(7))  # joint 4 must be negative
+    with pytest.raises(ValueError, match="non-finite"):
+        add_panda(plant, q0=[np.nan] * 7)
+    with pytest.raises(ValueError, match="finger"):
+        add_panda(plant, q0=np.r_[PANDA_Q_HOME, 0.05, 0.0])
+    plant.Finalize()
+    with pytest.raises(ValueError, match="unfinalised"):
+        add_panda(plant)
+
+
+def test_two_pandas_in_one_plant_with_prefixes():
+    plant = MultibodyPlant(0.001)
+    a = add_panda(plant, name_prefix="local")
+    b = add_panda(plant, name_prefix="remote", X_WB=RigidTransform([1.0, 0.0, 0.0]))
+    plant.Finalize()
+    assert plant.GetModelInstanceName(a.arm) == "local::panda"
+    assert plant.GetModelInstanceName(b.hand) == "remote::panda_hand"
+    context = plant.CreateDefaultContext()
+    pa = plant.CalcRelativeTransform(context, plant.world_frame(), a.end_effector_frame)
+    pb = plant.CalcRelativeTransform(context, plant.world_frame(), b.end_effector_frame)
+    np.testing.assert_allclose(pb.translation() - pa.translation(), [1.0, 0.0, 0.0], atol=1e-12)
+
+
+def test_gravity_compensated_arm_holds_still():
+    q0 = np.array([0.3, -0.5, 0.2, -2.0, 0.1, 1.7, 0.6])
+    X_WB = RigidTransform(RotationMatrix.MakeZRotation(0.4), [0.1, 0.2, 0.7])
+    builder, plant, _, h = _panda_diagram(time_step=0.001, X_WB=X_WB, q0=q0)
+    # Gravity torques from a separate context at the initial state, applied open loop: any
+    # modelling inconsistency (gravity vs. dynamics) would make the arm drift.
+    gravity_context = plant.CreateDefaultContext()
+    tau_g = plant.CalcGravityGeneralizedForces(gravity_context)
+    assert np.abs(tau_g).max() > 1.0  # the test is meaningless without load
+    for instance in (h.arm, h.hand):
+        u = -plant.GetVelocitiesFromArray(instance, tau_g)
+        source = builder.AddSystem(ConstantVectorSource(u))
+        builder.Connect(source.get_output_port(), plant.get_actuation_input_port(instance))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(1.0)
+    plant_context = plant.GetMyContextFromRoot(simulator.get_context())
+    q = plant.GetPositions(plant_context, h.arm)
+    v = plant.GetVelocities(plant_context, h.arm)
+    assert np.abs(q - q0).max() < 1e-5
+    assert np.abs(v).max() < 1e-4
+    # And without compensation the same arm falls, so the check above has teeth.
+    builder, plant, _, h = _panda_diagram(time_step=0.001, X_WB=X_WB, q0=q0)
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(0.1)
+    q = plant.GetPositions(plant.GetMyContextFromRoot(simulator.get_context()), h.arm)
+    assert np.abs(q - q0).max() > 1e-2
