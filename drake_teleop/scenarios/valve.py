@@ -53,6 +53,22 @@ class PoseConfig:
 
 
 @dataclass
+class ValvePoseConfig:
+    """A valve's mounting pose on its block and the handle's zero angle.
+
+    Attributes:
+        xyz, rpy_deg: ``X_KV'``, the mount (as :class:`PoseConfig`); its z is the valve axis.
+        handle_deg: rotation of the valve frame about its own axis: ``X_KV = X_KV' Rz``.
+            It sets where the handle bar points at angle 0 (and so which wrist angle the
+            grasp and the turn need).
+    """
+
+    xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    handle_deg: float = 0.0
+
+
+@dataclass
 class ValveSideConfig:
     """One side of the experiment.
 
@@ -66,7 +82,7 @@ class ValveSideConfig:
     base: PoseConfig = field(default_factory=PoseConfig)
     block: PoseConfig = field(default_factory=PoseConfig)
     block_size: list[float] = field(default_factory=lambda: [0.16, 0.5, 0.34])
-    valves: list[PoseConfig] = field(default_factory=list)
+    valves: list[ValvePoseConfig] = field(default_factory=list)
 
 
 @dataclass
@@ -172,6 +188,8 @@ def check_scene(scene: ValveSceneConfig) -> None:
             raise SceneError(f"{side}.block_size must be 3 positive numbers; got {sc.block_size}")
         for i, v in enumerate(sc.valves):
             _check_pose(v, f"{side}.valves[{i}]")
+            if not np.isfinite(v.handle_deg):
+                raise SceneError(f"{side}.valves[{i}].handle_deg must be finite")
         X_WB = to_transform(sc.base)
         for i, X_WG in enumerate(grasp_transforms(scene, side)):
             p_BG = X_WB.inverse().multiply(X_WG).translation()
@@ -200,8 +218,15 @@ def to_transform(p: PoseConfig):
 def valve_transforms(scene: ValveSceneConfig, side: str) -> list:
     """``X_WV`` for each valve on ``side``."""
     sc = _side(scene, side)
+    from pydrake.math import RigidTransform, RotationMatrix
+
     X_WK = to_transform(sc.block)
-    return [X_WK.multiply(to_transform(v)) for v in sc.valves]
+    return [
+        X_WK.multiply(to_transform(v)).multiply(
+            RigidTransform(RotationMatrix.MakeZRotation(np.deg2rad(v.handle_deg)), np.zeros(3))
+        )
+        for v in sc.valves
+    ]
 
 
 def _side(scene: ValveSceneConfig, side: str) -> ValveSideConfig:

@@ -1,0 +1,110 @@
+"""``drake-teleop valve``: the valve-turning experiment (paper Section VII, Table II)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+HELP = "valve-turning experiment: iterative vs NN vs direct mapping (paper Table II, Fig. 6)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--method",
+        default="all",
+        choices=["iterative", "nn", "direct", "all"],
+        help="which mapping to run (default: all three)",
+    )
+    parser.add_argument(
+        "--trials",
+        type=int,
+        default=2,
+        help="trials per method; each draws valve-pose, operator and friction "
+        "variations from the seed (default: 2)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the trials (default: 0)")
+    parser.add_argument(
+        "--scene", default="default", help="shipped scene name (default, large) or a YAML file"
+    )
+    parser.add_argument(
+        "--valves", type=int, default=None, help="turn only the first N valves (default: all)"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="output folder (default: a fresh folder under runs/)"
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="allow writing into an existing non-empty --out folder"
+    )
+    parser.add_argument(
+        "--meshcat",
+        action="store_true",
+        help="show both worlds live in Meshcat and save an HTML replay",
+    )
+    parser.add_argument(
+        "--no-cache", action="store_true", help="train the NN mapping even if a cached one exists"
+    )
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+
+
+def _out_dir(out: Path | None, force: bool) -> Path:
+    if out is None:
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        out = Path("runs") / f"valve-{stamp}"
+        k = 1
+        while out.exists():
+            out = Path("runs") / f"valve-{stamp}-{k}"
+            k += 1
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise SystemExit(f"--out {out} exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise SystemExit(
+            f"--out {out} exists and is not empty; pass --force to write into it "
+            "(files of the same names are replaced)"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.trials < 1:
+        print("--trials must be at least 1", file=sys.stderr)
+        return 2
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from drake_teleop.scenarios import valve as V
+    from drake_teleop.scenarios import valve_run as R
+
+    try:
+        scene = V.load_scene(args.scene)
+    except V.SceneError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    n_valves = len(scene.local.valves)
+    if args.valves is not None and not 1 <= args.valves <= n_valves:
+        print(f"--valves must be in 1..{n_valves}", file=sys.stderr)
+        return 2
+    methods = list(V.METHODS) if args.method == "all" else [args.method]
+    out = _out_dir(args.out, args.force)
+    print(
+        f"valve experiment: scene {scene.name!r}, methods {methods}, {args.trials} trial(s), "
+        f"seed {args.seed} -> {out}"
+    )
+    summary = R.run_experiment(
+        scene,
+        methods,
+        trials=args.trials,
+        seed=args.seed,
+        out=out,
+        valves=None if args.valves is None else list(range(args.valves)),
+        meshcat=args.meshcat,
+        use_cache=not args.no_cache,
+        plots=not args.no_plots,
+        progress=True,
+    )
+    print()
+    print(R.format_table(summary))
+    print(f"\nwrote {out / 'summary.json'}")
+    return 0
