@@ -1,0 +1,127 @@
+"""A LeafSystem that evaluates a motion mapping on an end effector's pose and velocity."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+
+from drake_teleop.mappings.base import Mapping
+
+_DIRECTIONS = ("forward", "backward")
+
+
+class PoseMappingSystem(LeafSystem):
+    """Maps one side's end effector pose and twist to the other side's desired ones.
+
+    ``direction="forward"`` evaluates the local -> remote mapping (``phi_x``, ``g`` and
+    their velocity map ``J``, ``W``); ``"backward"`` evaluates its inverse. Both outputs come
+    from one cache entry, so the mapping runs once per change of the inputs; in the
+    bilateral diagram a 100 Hz zero-order hold samples the outputs, so the mapping is
+    evaluated at 100 Hz.
+
+    .. pydrake_system::
+
+        name: PoseMappingSystem
+        input_ports:
+        - ee_pose
+        - ee_velocity
+        output_ports:
+        - desired_pose
+        - desired_velocity
+
+    Ports (see :mod:`drake_teleop.systems` for the conventions):
+        ee_pose (7): measured ``[p_WE, q_WE]`` of this side.
+        ee_velocity (6): measured ``[w_WE_W, v_WE_W]`` of this side.
+        desired_pose (7): the mapped pose for the other side.
+        desired_velocity (6): the mapped spatial velocity for the other side.
+
+    Attributes:
+        last_eval_time_s: wall-clock time of the latest mapping evaluation (NaN before).
+        eval_count: number of mapping evaluations so far.
+        total_eval_time_s: summed wall-clock time of all evaluations.
+
+    Args:
+        mapping: a 3D :class:`~drake_teleop.mappings.base.Mapping`.
+        direction: ``"forward"`` (local -> remote) or ``"backward"`` (remote -> local).
+    """
+
+    def __init__(self, mapping: Mapping, *, direction: str = "forward"):
+        super().__init__()
+        if not isinstance(mapping, Mapping):
+            raise TypeError(f"mapping must be a drake_teleop Mapping, got {type(mapping).__name__}")
+        if mapping.dim != 3:
+            raise ValueError(f"PoseMappingSystem needs a 3D mapping; got a {mapping.dim}D one")
+        if direction not in _DIRECTIONS:
+            raise ValueError(f"direction must be one of {_DIRECTIONS}, got {direction!r}")
+        self._mapping = mapping
+        self._direction = direction
+        if direction == "forward":
+            self._pose_fn, self._vel_fn = mapping.forward, mapping.forward_velocity
+        else:
+            self._pose_fn, self._vel_fn = mapping.backward, mapping.backward_velocity
+        self.last_eval_time_s = float("nan")
+        self.eval_count = 0
+        self.total_eval_time_s = 0.0
+
+        self._pose_in = self.DeclareVectorInputPort("ee_pose", 7)
+        self._vel_in = self.DeclareVectorInputPort("ee_velocity", 6)
+        # One 13-vector [pose (7), spatial velocity (6)] shared by both outputs.
+        self._cache = self.DeclareCacheEntry(
+            description="mapped pose and velocity",
+            value_producer=ValueProducer(
+                allocate=lambda: AbstractValue.Make(np.zeros(13)), calc=self._calc_mapped
+            ),
+            prerequisites_of_calc={self._pose_in.ticket(), self._vel_in.ticket()},
+        )
+        tickets = {self._cache.ticket()}
+        self._pose_out = self.DeclareVectorOutputPort(
+            "desired_pose", BasicVector(7), self._calc_pose, prerequisites_of_calc=tickets
+        )
+        self._vel_out = self.DeclareVectorOutputPort(
+            "desired_velocity", BasicVector(6), self._calc_velocity, prerequisites_of_calc=tickets
+        )
+
+    @property
+    def mapping(self) -> Mapping:
+        return self._mapping
+
+    @property
+    def direction(self) -> str:
+        return self._direction
+
+    @property
+    def mean_eval_time_ms(self) -> float:
+        """Mean wall-clock time per mapping evaluation in milliseconds (NaN before any)."""
+        return 1e3 * self.total_eval_time_s / self.eval_count if self.eval_count else float("nan")
+
+    def reset_timing(self) -> None:
+        """Forget the timing statistics (e.g. after a warm-up)."""
+        self.last_eval_time_s = float("nan")
+        self.eval_count = 0
+        self.total_eval_time_s = 0.0
+
+    def _calc_mapped(self, context, value) -> None:
+        pose = self._pose_in.Eval(context)
+        vel = self._vel_in.Eval(context)
+        t0 = time.perf_counter()
+        p, q = pose[:3], pose[3:]
+        p2, q2 = self._pose_fn(p, q)
+        v2, w2 = self._vel_fn(p, q, vel[3:], vel[:3])
+        dt = time.perf_counter() - t0
+        out = value.get_mutable_value()
+        out[:3] = p2
+        out[3:7] = q2
+        out[7:10] = w2
+        out[10:13] = v2
+        self.last_eval_time_s = dt
+        self.eval_count += 1
+        self.total_eval_time_s += dt
+
+    def _calc_pose(self, context, output) -> None:
+        output.SetFromVector(self._cache.Eval(context)[:7])
+
+    def _calc_velocity(self, context, output) -> None:
+        output.SetFromVector(self._cache.Eval(context)[7:])

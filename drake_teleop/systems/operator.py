@@ -1,0 +1,387 @@
+"""The scripted human operator: an arm holding the local robot's end effector.
+
+The hand is a spring-damper (force and torque) between the end effector and a hand
+target. The target follows a closed-loop script of way-poses: it moves with minimum-jerk
+timing from the previous way-pose to the next, then the operator waits until the end
+effector has arrived within tolerance (or a timeout expires) before moving on, the way a
+person does when the robot lags or is held back.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+
+from drake_teleop.mappings import quaternion as quat
+
+
+@dataclass
+class Waypoint:
+    """One sub-goal of the operator's script.
+
+    Attributes:
+        pose: the hand's goal pose of the local end effector, a ``RigidTransform`` or a
+            7-vector ``[p_WE, q_WE (wxyz)]``.
+        duration_s: time for the hand target to move there (minimum jerk).
+        gripper_width: gripper opening commanded on arrival (m); interpolated like the pose.
+        position_tolerance: arrival tolerance on ``||p_WE - p_goal||`` (m).
+        angle_tolerance: arrival tolerance on the rotation angle to the goal (rad).
+        timeout_s: after the motion, the longest wait for arrival before moving on anyway.
+        hold_s: time to stay after arrival (or timeout) before moving on, e.g. for the
+            gripper to close.
+    """
+
+    pose: object
+    duration_s: float = 2.0
+    gripper_width: float = 0.08
+    position_tolerance: float = 0.01
+    angle_tolerance: float = 0.1
+    timeout_s: float = 5.0
+    hold_s: float = 0.0
+
+
+@dataclass
+class OperatorParams:
+    """The operator's arm impedance and limits (loadable with ``yaml_load_typed``).
+
+    Attributes:
+        stiffness: translational stiffness of the hand (N/m).
+        damping: translational damping (N s/m) on the velocity relative to the target.
+        rot_stiffness: rotational stiffness (Nm/rad of rotation angle).
+        rot_damping: rotational damping (Nm s/rad).
+        max_force: saturation of the force norm (N).
+        max_torque: saturation of the torque norm (Nm).
+        update_period: period (s) of the script's advance logic.
+        initial_gripper_width: gripper command before the first waypoint (m).
+    """
+
+    stiffness: float = 300.0
+    damping: float = 30.0
+    rot_stiffness: float = 10.0
+    rot_damping: float = 0.5
+    max_force: float = 30.0
+    max_torque: float = 3.0
+    update_period: float = 0.01
+    initial_gripper_width: float = 0.08
+
+    def validate(self) -> None:
+        for name in (
+            "stiffness",
+            "damping",
+            "rot_stiffness",
+            "rot_damping",
+            "max_force",
+            "max_torque",
+            "update_period",
+            "initial_gripper_width",
+        ):
+            v = getattr(self, name)
+            if not np.isfinite(v) or v < 0:
+                raise ValueError(f"operator parameter {name} must be finite and >= 0, got {v!r}")
+        if self.update_period <= 0:
+            raise ValueError("operator update_period must be > 0")
+
+
+def pose_vector(pose) -> np.ndarray:
+    """A ``RigidTransform`` or 7-vector as a validated ``[p (3), q wxyz (4)]`` array."""
+    if isinstance(pose, RigidTransform):
+        return np.concatenate([pose.translation(), pose.rotation().ToQuaternion().wxyz()])
+    v = np.asarray(pose, dtype=float)
+    if v.shape != (7,) or not np.isfinite(v).all():
+        raise ValueError(
+            f"a pose must be a RigidTransform or 7 finite numbers [p, q_wxyz]; got {pose!r}"
+        )
+    n = np.linalg.norm(v[3:])
+    if abs(n - 1.0) > 1e-6:
+        raise ValueError(f"the pose quaternion {v[3:]} has norm {n:.9g}, not 1")
+    out = v.copy()
+    out[3:] /= n
+    return out
+
+
+# Discrete state layout.
+_IDX, _PHASE, _T_SEG, _T_WAIT, _DONE, _TIMEOUTS, _W0 = range(7)
+_P0 = slice(7, 14)  # start pose of the current segment
+_NX = 14
+_MOVING, _WAITING, _HOLDING = 0.0, 1.0, 2.0
+
+
+class ScriptedOperator(LeafSystem):
+    """A spring-damper hand following a closed-loop script of :class:`Waypoint` s.
+
+    The wrench on the end effector is
+    ``f = K (p_t - p_WE) + D (v_t - v_WE)`` and
+    ``tau = K_r theta_axis(q_t * conj(q_WE)) + D_r (w_t - w_WE)``, each saturated in norm,
+    where ``(p_t, q_t, v_t, w_t)`` is the minimum-jerk hand target. At every
+    ``update_period`` the script logic (discrete state) switches from moving to waiting
+    when the segment's duration has elapsed, to holding when the end effector is within
+    tolerance or the wait exceeds ``timeout_s``, and to the next waypoint after ``hold_s``.
+    The first segment starts from the end effector's pose at initialization. After the last
+    waypoint the hand keeps holding it and ``done`` is 1.
+
+    .. pydrake_system::
+
+        name: ScriptedOperator
+        input_ports:
+        - ee_pose
+        - ee_velocity
+        output_ports:
+        - applied_spatial_force
+        - wrench
+        - gripper_width
+        - waypoint_index
+        - done
+        - hand_target
+
+    Ports:
+        ee_pose (7): the local end effector's measured pose.
+        ee_velocity (6): its measured spatial velocity.
+        applied_spatial_force (abstract): ``list[ExternallyAppliedSpatialForce]`` for
+            ``plant.get_applied_spatial_force_input_port()``.
+        wrench (6): the applied ``[torque, force]`` in the world frame at the end effector
+            origin: the paper's interaction force of the local robot.
+        gripper_width (1): gripper opening command (m).
+        waypoint_index (1): index of the waypoint being approached (``len(script)`` when
+            done).
+        done (1): 1 once every waypoint has been reached or timed out, else 0.
+        hand_target (7): the current hand target pose.
+
+    Attributes:
+        num_waypoints: length of the script.
+
+    Args:
+        plant: the (finalized) local plant.
+        end_effector_frame: the frame E the hand holds; the force acts at its origin.
+        script: the waypoints, in order (may be empty: the hand then holds the start pose).
+        params: arm impedance and limits.
+    """
+
+    def __init__(
+        self,
+        plant,
+        end_effector_frame,
+        script: Sequence[Waypoint],
+        *,
+        params: OperatorParams | None = None,
+    ):
+        super().__init__()
+        params = OperatorParams() if params is None else params
+        params.validate()
+        self._params = params
+        self._goals = np.zeros((len(script), 7))
+        # duration, width, position tolerance, angle tolerance, timeout, hold
+        self._wp = np.zeros((len(script), 6))
+        for i, wp in enumerate(script):
+            if not isinstance(wp, Waypoint):
+                raise TypeError(f"script[{i}] must be a Waypoint, got {type(wp).__name__}")
+            try:
+                self._goals[i] = pose_vector(wp.pose)
+            except ValueError as e:
+                raise ValueError(f"script[{i}].pose: {e}") from None
+            row = (
+                wp.duration_s,
+                wp.gripper_width,
+                wp.position_tolerance,
+                wp.angle_tolerance,
+                wp.timeout_s,
+                wp.hold_s,
+            )
+            if not np.isfinite(row).all() or min(row) < 0:
+                raise ValueError(
+                    f"script[{i}] durations, width and tolerances must be finite and >= 0; got {wp}"
+                )
+            self._wp[i] = row
+        self.num_waypoints = len(script)
+        self._body_index = end_effector_frame.body().index()
+        self._p_BoEo_B = end_effector_frame.GetFixedPoseInBodyFrame().translation().copy()
+
+        self._pose_in = self.DeclareVectorInputPort("ee_pose", 7)
+        self._vel_in = self.DeclareVectorInputPort("ee_velocity", 6)
+        x0 = np.zeros(_NX)
+        x0[_P0] = np.r_[0.0, 0.0, 0.0, quat.IDENTITY]
+        x0[_W0] = params.initial_gripper_width
+        self._xd = self.DeclareDiscreteState(x0)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        self.DeclarePeriodicDiscreteUpdateEvent(params.update_period, 0.0, self._advance)
+
+        target_deps = {self.time_ticket(), self.discrete_state_ticket(self._xd)}
+        self._target = self.DeclareCacheEntry(
+            description="hand target",
+            value_producer=ValueProducer(
+                allocate=lambda: AbstractValue.Make(np.zeros(14)), calc=self._calc_target
+            ),
+            prerequisites_of_calc=target_deps,
+        )
+        self._wrench = self.DeclareCacheEntry(
+            description="hand wrench",
+            value_producer=ValueProducer(
+                allocate=lambda: AbstractValue.Make(np.zeros(6)), calc=self._calc_wrench
+            ),
+            prerequisites_of_calc={
+                self._target.ticket(),
+                self._pose_in.ticket(),
+                self._vel_in.ticket(),
+            },
+        )
+        self.DeclareAbstractOutputPort(
+            "applied_spatial_force",
+            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+            self._calc_applied_force,
+            prerequisites_of_calc={self._wrench.ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "wrench",
+            BasicVector(6),
+            self._calc_wrench_out,
+            prerequisites_of_calc={self._wrench.ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "gripper_width",
+            BasicVector(1),
+            self._calc_width,
+            prerequisites_of_calc={self._target.ticket()},
+        )
+        xd_dep = {self.discrete_state_ticket(self._xd)}
+        self.DeclareVectorOutputPort(
+            "waypoint_index",
+            BasicVector(1),
+            lambda c, o: o.SetAtIndex(0, c.get_discrete_state(self._xd).GetAtIndex(_IDX)),
+            prerequisites_of_calc=xd_dep,
+        )
+        self.DeclareVectorOutputPort(
+            "done",
+            BasicVector(1),
+            lambda c, o: o.SetAtIndex(0, c.get_discrete_state(self._xd).GetAtIndex(_DONE)),
+            prerequisites_of_calc=xd_dep,
+        )
+        self.DeclareVectorOutputPort(
+            "hand_target",
+            BasicVector(7),
+            self._calc_hand_target,
+            prerequisites_of_calc={self._target.ticket()},
+        )
+
+    @property
+    def params(self) -> OperatorParams:
+        return self._params
+
+    def timeouts(self, context) -> int:
+        """How many waypoints were passed by timeout rather than by arrival."""
+        return int(context.get_discrete_state(self._xd).GetAtIndex(_TIMEOUTS))
+
+    def is_done(self, context) -> bool:
+        return bool(context.get_discrete_state(self._xd).GetAtIndex(_DONE))
+
+    def waypoint_index(self, context) -> int:
+        return int(context.get_discrete_state(self._xd).GetAtIndex(_IDX))
+
+    # ----- discrete logic -----
+    def _initialize(self, context, discrete_state) -> None:
+        x = discrete_state.get_mutable_vector(self._xd).get_mutable_value()
+        x[:] = 0.0
+        x[_P0] = self._pose_in.Eval(context)
+        x[_W0] = self._params.initial_gripper_width
+        x[_T_SEG] = context.get_time()
+        x[_DONE] = 1.0 if self.num_waypoints == 0 else 0.0
+
+    def _advance(self, context, discrete_state) -> None:
+        x = discrete_state.get_mutable_vector(self._xd).get_mutable_value()
+        if x[_DONE]:
+            return
+        t = context.get_time()
+        i = int(x[_IDX])
+        duration, width, ptol, atol, timeout, hold = self._wp[i]
+        if x[_PHASE] == _MOVING and t - x[_T_SEG] >= duration - 1e-9:
+            x[_PHASE] = _WAITING
+            x[_T_WAIT] = t
+        if x[_PHASE] == _WAITING:
+            pose = self._pose_in.Eval(context)
+            goal = self._goals[i]
+            arrived = (
+                np.linalg.norm(pose[:3] - goal[:3]) <= ptol
+                and float(quat.angle(pose[3:], goal[3:])) <= atol
+            )
+            if arrived or t - x[_T_WAIT] >= timeout - 1e-9:
+                if not arrived:
+                    x[_TIMEOUTS] += 1
+                x[_PHASE] = _HOLDING
+                x[_T_WAIT] = t
+        if x[_PHASE] == _HOLDING and t - x[_T_WAIT] >= hold - 1e-9:
+            x[_P0] = self._goals[i]
+            x[_W0] = width
+            x[_IDX] = i + 1
+            x[_PHASE] = _MOVING
+            x[_T_SEG] = t
+            if i + 1 == self.num_waypoints:
+                x[_DONE] = 1.0
+
+    # ----- continuous outputs -----
+    def _calc_target(self, context, value) -> None:
+        """[p_t (3), q_t (4), w_t (3), v_t (3), width (1)] at the context's time."""
+        out = value.get_mutable_value()
+        x = context.get_discrete_state(self._xd).get_value()
+        p0, q0 = x[7:10], x[10:14]
+        if x[_DONE]:
+            out[:7] = x[_P0]
+            out[7:13] = 0.0
+            out[13] = x[_W0]
+            return
+        i = int(x[_IDX])
+        goal = self._goals[i]
+        duration, width = self._wp[i, 0], self._wp[i, 1]
+        if duration <= 0.0:
+            s, ds = 1.0, 0.0
+        else:
+            tau = min(max((context.get_time() - x[_T_SEG]) / duration, 0.0), 1.0)
+            t2 = tau * tau
+            s = t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2)
+            ds = 30.0 * t2 * (1.0 - 2.0 * tau + t2) / duration
+        dp = goal[:3] - p0
+        r = quat.log(quat.multiply(goal[3:], quat.conjugate(q0)))  # half angle * axis
+        out[:3] = p0 + s * dp
+        out[3:7] = quat.multiply(quat.exp(s * r), q0)
+        out[7:10] = 2.0 * ds * r
+        out[10:13] = ds * dp
+        out[13] = x[_W0] + s * (width - x[_W0])
+
+    def _calc_wrench(self, context, value) -> None:
+        tgt = self._target.Eval(context)
+        pose = self._pose_in.Eval(context)
+        V = self._vel_in.Eval(context)
+        prm = self._params
+        f = prm.stiffness * (tgt[:3] - pose[:3]) + prm.damping * (tgt[10:13] - V[3:])
+        rot = 2.0 * quat.log(quat.multiply(tgt[3:7], quat.conjugate(pose[3:])))
+        m = prm.rot_stiffness * rot + prm.rot_damping * (tgt[7:10] - V[:3])
+        nf = np.sqrt(f @ f)
+        if nf > prm.max_force:
+            f *= prm.max_force / nf
+        nm = np.sqrt(m @ m)
+        if nm > prm.max_torque:
+            m *= prm.max_torque / nm
+        out = value.get_mutable_value()
+        out[:3] = m
+        out[3:] = f
+
+    def _calc_applied_force(self, context, output) -> None:
+        w = self._wrench.Eval(context)
+        force = ExternallyAppliedSpatialForce()
+        force.body_index = self._body_index
+        force.p_BoBq_B = self._p_BoEo_B
+        force.F_Bq_W = SpatialForce(w[:3], w[3:])
+        output.set_value([force])
+
+    def _calc_wrench_out(self, context, output) -> None:
+        output.SetFromVector(self._wrench.Eval(context))
+
+    def _calc_width(self, context, output) -> None:
+        output.SetAtIndex(0, self._target.Eval(context)[13])
+
+    def _calc_hand_target(self, context, output) -> None:
+        output.SetFromVector(self._target.Eval(context)[:7])

@@ -1,0 +1,254 @@
+"""Tests of the LeafSystems in drake_teleop.systems (short simulations and fixed inputs)."""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ExternallyAppliedSpatialForce
+from pydrake.multibody.tree import SpatialInertia, UnitInertia
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from drake_teleop.mappings import DirectMapping, Poses
+from drake_teleop.mappings import quaternion as quat
+from drake_teleop.systems import (
+    GripperController,
+    OperatorParams,
+    PoseMappingSystem,
+    ScriptedOperator,
+    Waypoint,
+)
+
+RNG = np.random.default_rng(7)
+# Local points the iterative mapping is fitted on; test inputs lie near them, where the
+# mapping differs from the identity.
+FIT_X = np.random.default_rng(3).uniform([0.3, -0.3, 0.2], [0.7, 0.3, 0.6], size=(4, 3))
+
+
+def _pose_vel(rng):
+    p = FIT_X[rng.integers(len(FIT_X))] + rng.normal(scale=0.01, size=3)
+    q = quat.normalize(rng.normal(size=4))
+    V = rng.normal(size=6) * 0.3
+    return p, q, V
+
+
+def _iterative_mapping():
+    from drake_teleop.mappings import IterativeMapping
+
+    rng = np.random.default_rng(4)
+    x = FIT_X
+    qa = quat.normalize(rng.normal(size=(4, 4)))
+    x2 = x + rng.normal(scale=0.04, size=x.shape)
+    qb = quat.multiply(quat.from_axis_angle(rng.normal(size=(4, 3)), rng.uniform(0.1, 0.4, 4)), qa)
+    return IterativeMapping.fit(Poses(x, qa), Poses(x2, qb))
+
+
+def _mappings():
+    out = [
+        DirectMapping(
+            quat.from_axis_angle(np.array([0.3, -0.5, 0.8]), 0.7), np.array([0.05, -0.1, 0.02])
+        )
+    ]
+    try:
+        out.append(_iterative_mapping())
+    except ImportError:
+        pass
+    return out
+
+
+@pytest.mark.parametrize("mapping", _mappings(), ids=lambda m: m.kind)
+@pytest.mark.parametrize("direction", ["forward", "backward"])
+def test_pose_mapping_system_matches_mapping_functions(mapping, direction):
+    system = PoseMappingSystem(mapping, direction=direction)
+    context = system.CreateDefaultContext()
+    moved = 0.0
+    for _ in range(3):
+        p, q, V = _pose_vel(RNG)
+        system.GetInputPort("ee_pose").FixValue(context, np.r_[p, q])
+        system.GetInputPort("ee_velocity").FixValue(context, V)
+        pose = system.GetOutputPort("desired_pose").Eval(context)
+        vel = system.GetOutputPort("desired_velocity").Eval(context)
+        if direction == "forward":
+            p2, q2 = mapping.forward(p, q)
+            v2, w2 = mapping.forward_velocity(p, q, V[3:], V[:3])
+        else:
+            p2, q2 = mapping.backward(p, q)
+            v2, w2 = mapping.backward_velocity(p, q, V[3:], V[:3])
+        np.testing.assert_allclose(pose, np.r_[p2, q2], atol=1e-12)
+        np.testing.assert_allclose(vel, np.r_[w2, v2], atol=1e-12)
+        moved = max(moved, np.linalg.norm(pose[:3] - p))
+    # Non-trivial inputs: the mapping really moved the poses.
+    assert moved > 5e-3
+
+
+def test_pose_mapping_system_evaluates_once_per_input_change():
+    system = PoseMappingSystem(DirectMapping.identity(3))
+    context = system.CreateDefaultContext()
+    p, q, V = _pose_vel(RNG)
+    system.GetInputPort("ee_pose").FixValue(context, np.r_[p, q])
+    system.GetInputPort("ee_velocity").FixValue(context, V)
+    assert np.isnan(system.last_eval_time_s)
+    for _ in range(3):
+        system.GetOutputPort("desired_pose").Eval(context)
+        system.GetOutputPort("desired_velocity").Eval(context)
+    assert system.eval_count == 1
+    assert system.last_eval_time_s >= 0 and system.mean_eval_time_ms >= 0
+    system.GetInputPort("ee_velocity").FixValue(context, 2 * V)
+    np.testing.assert_allclose(system.GetOutputPort("desired_velocity").Eval(context), 2 * V)
+    assert system.eval_count == 2
+
+
+def test_pose_mapping_system_rejects_bad_arguments():
+    with pytest.raises(ValueError, match="3D mapping"):
+        PoseMappingSystem(DirectMapping.identity(2))
+    with pytest.raises(ValueError, match="direction"):
+        PoseMappingSystem(DirectMapping.identity(3), direction="sideways")
+    with pytest.raises(TypeError, match="Mapping"):
+        PoseMappingSystem(object())
+
+
+def test_gripper_controller_pd_and_force_limit():
+    g = GripperController(kp=200.0, kd=5.0, force_limit=20.0)
+    ctx = g.CreateDefaultContext()
+    g.GetInputPort("hand_state").FixValue(ctx, [0.01, 0.02, 0.1, -0.1])
+    g.GetInputPort("width_command").FixValue(ctx, [0.04])
+    f = g.GetOutputPort("actuation").Eval(ctx)
+    np.testing.assert_allclose(f, [200 * 0.01 - 0.5, 0.5])
+    assert g.GetOutputPort("width").Eval(ctx)[0] == pytest.approx(0.03)
+    g.GetInputPort("width_command").FixValue(ctx, [5.0])  # clipped to 0.08 (0.04 a finger)
+    np.testing.assert_allclose(g.GetOutputPort("actuation").Eval(ctx), [5.5, 4.5])
+    stiff = GripperController(kp=2000.0, kd=5.0, force_limit=20.0)
+    ctx = stiff.CreateDefaultContext()
+    stiff.GetInputPort("hand_state").FixValue(ctx, [0.01, 0.02, 0.1, -0.1])
+    stiff.GetInputPort("width_command").FixValue(ctx, [0.0])
+    np.testing.assert_allclose(stiff.GetOutputPort("actuation").Eval(ctx), [-20.0, -20.0])
+    with pytest.raises(ValueError, match="force_limit"):
+        GripperController(force_limit=0.0)
+
+
+def _floating_body_scene(script, params=None):
+    """A free 2 kg body without gravity, held by the scripted operator."""
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=1e-3)
+    body = plant.AddRigidBody(
+        "hand", SpatialInertia(2.0, np.zeros(3), UnitInertia.SolidSphere(0.05))
+    )
+    plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
+    plant.Finalize()
+    from pydrake.systems.framework import LeafSystem
+
+    class _BodyState(LeafSystem):
+        """Pose and spatial velocity of the body (a test fixture, not a system under test)."""
+
+        def __init__(self):
+            super().__init__()
+            self.DeclareAbstractInputPort("poses", plant.get_body_poses_output_port().Allocate())
+            self.DeclareAbstractInputPort(
+                "vels", plant.get_body_spatial_velocities_output_port().Allocate()
+            )
+            self.DeclareVectorOutputPort("pose", 7, self._pose)
+            self.DeclareVectorOutputPort("vel", 6, self._vel)
+
+        def _pose(self, c, o):
+            X = self.get_input_port(0).Eval(c)[body.index()]
+            o.SetFromVector(np.r_[X.translation(), X.rotation().ToQuaternion().wxyz()])
+
+        def _vel(self, c, o):
+            o.SetFromVector(self.get_input_port(1).Eval(c)[body.index()].get_coeffs())
+
+    st = builder.AddSystem(_BodyState())
+    builder.Connect(plant.get_body_poses_output_port(), st.get_input_port(0))
+    builder.Connect(plant.get_body_spatial_velocities_output_port(), st.get_input_port(1))
+    op = builder.AddSystem(ScriptedOperator(plant, body.body_frame(), script, params=params))
+    builder.Connect(st.GetOutputPort("pose"), op.GetInputPort("ee_pose"))
+    builder.Connect(st.GetOutputPort("vel"), op.GetInputPort("ee_velocity"))
+    builder.Connect(
+        op.GetOutputPort("applied_spatial_force"), plant.get_applied_spatial_force_input_port()
+    )
+    diagram = builder.Build()
+    return diagram, plant, body, op
+
+
+def test_scripted_operator_follows_closed_loop_script():
+    X1 = RigidTransform(RollPitchYaw(0.0, 0.0, 0.6), [0.2, 0.0, 0.0])
+    X2 = RigidTransform(RollPitchYaw(0.3, 0.0, 0.6), [0.2, 0.15, 0.1])
+    script = [
+        Waypoint(
+            X1,
+            duration_s=1.0,
+            gripper_width=0.02,
+            position_tolerance=0.005,
+            angle_tolerance=0.05,
+            timeout_s=3.0,
+        ),
+        Waypoint(
+            np.r_[X2.translation(), X2.rotation().ToQuaternion().wxyz()],
+            duration_s=1.0,
+            gripper_width=0.06,
+            position_tolerance=0.005,
+            angle_tolerance=0.05,
+            timeout_s=3.0,
+            hold_s=0.2,
+        ),
+    ]
+    diagram, plant, body, op = _floating_body_scene(script)
+    sim = Simulator(diagram)
+    ctx = sim.get_mutable_context()
+    op_ctx = op.GetMyContextFromRoot(ctx)
+    sim.Initialize()
+    sim.AdvanceTo(0.5)
+    # Mid-segment: the commanded width is between the start (0.08) and the goal (0.02).
+    w = op.GetOutputPort("gripper_width").Eval(op_ctx)[0]
+    assert 0.02 < w < 0.08
+    assert op.waypoint_index(op_ctx) == 0
+    wrench = op.GetOutputPort("wrench").Eval(op_ctx)
+    assert np.linalg.norm(wrench[3:]) > 0.1  # it is pulling
+    sim.AdvanceTo(6.0)
+    assert op.is_done(op_ctx)
+    assert op.timeouts(op_ctx) == 0  # a free body arrives: no waypoint timed out
+    assert op.GetOutputPort("done").Eval(op_ctx)[0] == 1.0
+    assert op.GetOutputPort("waypoint_index").Eval(op_ctx)[0] == 2
+    X = plant.EvalBodyPoseInWorld(plant.GetMyContextFromRoot(ctx), body)
+    assert np.linalg.norm(X.translation() - X2.translation()) < 0.005
+    assert X.rotation().inverse().multiply(X2.rotation()).ToAngleAxis().angle() < 0.05
+    assert op.GetOutputPort("gripper_width").Eval(op_ctx)[0] == pytest.approx(0.06)
+    forces = op.GetOutputPort("applied_spatial_force").Eval(op_ctx)
+    assert len(forces) == 1 and isinstance(forces[0], ExternallyAppliedSpatialForce)
+
+
+def test_scripted_operator_saturates_and_times_out_when_held():
+    far = RigidTransform([2.0, 0.0, 0.0])
+    params = OperatorParams(max_force=5.0, max_torque=0.5)
+    script = [Waypoint(far, duration_s=0.2, timeout_s=0.3)]
+    diagram, plant, body, op = _floating_body_scene(script, params)
+    sim = Simulator(diagram)
+    ctx = sim.get_mutable_context()
+    op_ctx = op.GetMyContextFromRoot(ctx)
+    peak = 0.0
+    sim.Initialize()
+    for t in np.arange(0.05, 0.3, 0.05):
+        sim.AdvanceTo(t)
+        wrench = op.GetOutputPort("wrench").Eval(op_ctx)
+        peak = max(peak, np.linalg.norm(wrench[3:]))
+        assert np.linalg.norm(wrench[3:]) <= 5.0 + 1e-9
+        assert np.linalg.norm(wrench[:3]) <= 0.5 + 1e-9
+    assert peak == pytest.approx(5.0)
+    sim.AdvanceTo(0.8)
+    # The body (m = 2 kg, a <= 2.5 m/s^2) cannot reach 2 m in 0.8 s: the waypoint times out.
+    assert op.is_done(op_ctx) and op.timeouts(op_ctx) == 1
+
+
+def test_scripted_operator_rejects_bad_script():
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=1e-3)
+    plant.Finalize()
+    frame = plant.world_body().body_frame()
+    with pytest.raises(ValueError, match=r"script\[0\].pose"):
+        ScriptedOperator(plant, frame, [Waypoint(np.r_[0, 0, 0, 2.0, 0, 0, 0])])
+    with pytest.raises(ValueError, match=r"script\[1\]"):
+        ScriptedOperator(
+            plant, frame, [Waypoint(RigidTransform()), Waypoint(RigidTransform(), duration_s=-1.0)]
+        )
+    with pytest.raises(ValueError, match="max_force"):
+        ScriptedOperator(plant, frame, [], params=OperatorParams(max_force=float("nan")))
+    with pytest.raises(TypeError, match="Waypoint"):
+        ScriptedOperator(plant, frame, [RigidTransform()])
