@@ -1,0 +1,318 @@
+"""Bad input (issue 2 section 5): every case raises a clear error naming the problem."""
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+from drake_teleop.mappings import (
+    DirectMapping,
+    IterativeMapping,
+    MappingFileError,
+    MappingInputError,
+    Poses,
+    load_mapping,
+)
+from drake_teleop.mappings import quaternion as quat
+from drake_teleop.mappings.base import FILE_FORMAT, FILE_VERSION
+
+
+def scene(n=4, dim=2, seed=0):
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(0, 1, (n, dim))
+    if dim == 2:
+        q = quat.from_yaw(rng.uniform(-1, 1, n))
+        q2 = quat.from_yaw(rng.uniform(-1, 1, n))
+    else:
+        q = quat.normalize(rng.normal(size=(n, 4)))
+        q2 = quat.normalize(rng.normal(size=(n, 4)))
+    return Poses(p, q), Poses(p + rng.normal(scale=0.05, size=p.shape), q2)
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    return IterativeMapping.fit(*scene())
+
+
+# ----------------------------------------------------------------------------- Poses
+
+
+def test_poses_accepts_good_input_and_defaults_to_identity():
+    p = Poses(np.zeros((3, 3)))
+    np.testing.assert_array_equal(p.quaternions, np.tile(quat.IDENTITY, (3, 1)))
+    assert len(p) == 3 and p.dim == 3
+    with pytest.raises(ValueError):
+        p.positions[0, 0] = 1.0  # read-only
+
+
+@pytest.mark.parametrize("shape", [(4,), (4, 1), (4, 4), (0, 2), (2, 3, 1)])
+def test_poses_rejects_bad_dimension(shape):
+    with pytest.raises(MappingInputError, match="D in"):
+        Poses(np.zeros(shape))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_poses_rejects_non_finite(bad):
+    p = np.zeros((3, 2))
+    p[1, 0] = bad
+    with pytest.raises(MappingInputError, match=r"non-finite.*\(1, 0\)"):
+        Poses(p)
+    q = np.tile(quat.IDENTITY, (3, 1))
+    q[2, 3] = bad
+    with pytest.raises(MappingInputError, match="non-finite"):
+        Poses(np.zeros((3, 3)), q)
+
+
+def test_quaternions_normalised_within_tolerance_rejected_beyond():
+    q = np.tile(quat.IDENTITY, (2, 1)) * (1 + 5e-7)
+    np.testing.assert_allclose(
+        np.linalg.norm(Poses(np.zeros((2, 3)), q).quaternions, axis=1), 1.0, atol=1e-15
+    )
+    q[1] *= 1.0 + 1e-5
+    with pytest.raises(MappingInputError, match=r"quaternions\[1\] has norm"):
+        Poses(np.zeros((2, 3)), q)
+
+
+def test_quaternion_shape_and_count_checked():
+    with pytest.raises(MappingInputError, match=r"shape \(M, 4\)"):
+        Poses(np.zeros((2, 3)), np.zeros((2, 3)))
+    with pytest.raises(MappingInputError, match="3 rows but the positions have 2"):
+        Poses(np.zeros((2, 3)), np.tile(quat.IDENTITY, (3, 1)))
+
+
+def test_planar_poses_need_rotations_about_z():
+    q = quat.from_axis_angle(np.array([1.0, 0.0, 0.0]), 0.3)
+    with pytest.raises(MappingInputError, match="not a rotation about z"):
+        Poses(np.zeros((1, 2)), q[None])
+
+
+# ----------------------------------------------------------------------------- fit data
+
+FITS = [IterativeMapping.fit, DirectMapping.fit]
+
+
+@pytest.mark.parametrize("fit", FITS)
+def test_fit_rejects_mismatched_counts(fit):
+    local, remote = scene(4)
+    with pytest.raises(MappingInputError, match="local has 4 poses but remote has 3"):
+        fit(local, Poses(remote.positions[:3], remote.quaternions[:3]))
+
+
+@pytest.mark.parametrize("fit", FITS)
+def test_fit_rejects_fewer_than_two(fit):
+    local, remote = scene(1)
+    with pytest.raises(MappingInputError, match="at least 2"):
+        fit(local, remote)
+
+
+@pytest.mark.parametrize("fit", FITS)
+def test_fit_rejects_mixed_dimensions(fit):
+    local, _ = scene(4, dim=2)
+    _, remote = scene(4, dim=3)
+    with pytest.raises(MappingInputError, match="2D but remote poses are 3D"):
+        fit(local, remote)
+
+
+@pytest.mark.parametrize("fit", FITS)
+def test_fit_rejects_non_poses(fit):
+    _, remote = scene(4)
+    with pytest.raises(MappingInputError, match="must be a Poses"):
+        fit(np.zeros((4, 2)), remote)
+
+
+@pytest.mark.parametrize("fit", FITS)
+def test_fit_rejects_one_point_with_two_targets(fit):
+    local, remote = scene(4)
+    lp = local.positions.copy()
+    lp[3] = lp[1]
+    with pytest.raises(MappingInputError, match="poses 1 and 3 have the same position"):
+        fit(Poses(lp, local.quaternions), remote)
+
+
+def test_fit_accepts_repeated_point_with_same_target():
+    local, remote = scene(4)
+    lp, rp = local.positions.copy(), remote.positions.copy()
+    lq, rq = local.quaternions.copy(), remote.quaternions.copy()
+    lp[3], rp[3], lq[3], rq[3] = lp[1], rp[1], lq[1], rq[1]
+    m = IterativeMapping.fit(Poses(lp, lq), Poses(rp, rq))
+    assert m.fit_report.converged
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"mu": 1.0}, "mu"),
+        ({"mu": 0.0}, "mu"),
+        ({"beta_position": 1.5}, "beta_position"),
+        ({"beta_orientation": 0.0}, "beta_orientation"),
+        ({"position_tolerance": -1e-3}, "position_tolerance"),
+        ({"orientation_tolerance": np.nan}, "orientation_tolerance"),
+        ({"mu": "fast"}, "mu"),
+        ({"max_kernels": 0}, "max_kernels"),
+        ({"max_kernels": 2.5}, "max_kernels"),
+    ],
+)
+def test_iterative_fit_rejects_bad_settings(kwargs, name):
+    with pytest.raises(MappingInputError, match=name):
+        IterativeMapping.fit(*scene(), **kwargs)
+
+
+def test_iterative_fit_warns_at_kernel_cap():
+    local, remote = scene(30, seed=3)
+    with pytest.warns(UserWarning, match=r"max_kernels=2 .*position error"):
+        m = IterativeMapping.fit(local, remote, max_kernels=2)
+    r = m.fit_report
+    assert not r.converged and r.kernels == 2 and m.num_kernels == 2
+    assert r.position_error_m > 1e-3 or r.orientation_error_rad > 0.025
+
+
+# ----------------------------------------------------------------------------- evaluation
+
+
+def test_evaluation_rejects_wrong_shapes(fitted):
+    q = quat.from_yaw(0.1)
+    with pytest.raises(MappingInputError, match=r"p must have shape \(M, 2\)"):
+        fitted.forward(np.zeros(3), q)
+    with pytest.raises(MappingInputError, match=r"p must have shape"):
+        fitted.forward(np.zeros((2, 2, 2)), q)
+    with pytest.raises(MappingInputError, match="q has 1 rows but the positions have 2"):
+        fitted.forward(np.zeros((2, 2)), q)
+    with pytest.raises(MappingInputError, match=r"p2 must have shape"):
+        fitted.backward(np.zeros((1, 3)), q)
+    with pytest.raises(MappingInputError, match=r"p must have shape"):
+        fitted.jacobian(np.zeros((0, 2)))
+    with pytest.raises(MappingInputError, match=r"v must have shape \(1, 2\)"):
+        fitted.forward_velocity(np.zeros(2), q, np.zeros(3), np.zeros(3))
+    with pytest.raises(MappingInputError, match=r"w must have shape \(1, 3\)"):
+        fitted.forward_velocity(np.zeros(2), q, np.zeros(2), np.zeros(2))
+    with pytest.raises(MappingInputError, match=r"w2 must have shape \(2, 3\)"):
+        fitted.backward_velocity(
+            np.zeros((2, 2)), np.tile(q, (2, 1)), np.zeros((2, 2)), np.zeros(3)
+        )
+
+
+def test_evaluation_rejects_non_finite_and_non_unit(fitted):
+    q = quat.from_yaw(0.1)
+    with pytest.raises(MappingInputError, match="p contains a non-finite"):
+        fitted.forward(np.array([0.1, np.nan]), q)
+    with pytest.raises(MappingInputError, match="v contains a non-finite"):
+        fitted.forward_velocity(np.zeros(2), q, np.array([np.inf, 0.0]), np.zeros(3))
+    with pytest.raises(MappingInputError, match="norm"):
+        fitted.forward(np.zeros(2), 2 * q)
+    with pytest.raises(MappingInputError, match="rotation about z"):
+        fitted.backward(np.zeros(2), quat.from_axis_angle(np.array([0.0, 1.0, 0.0]), 0.2))
+
+
+def test_single_and_batch_shapes(fitted):
+    p2, q2 = fitted.forward(np.array([0.3, 0.4]), quat.from_yaw(0.2))
+    assert p2.shape == (2,) and q2.shape == (4,)
+    P2, Q2 = fitted.forward(np.full((5, 2), 0.3), np.tile(quat.from_yaw(0.2), (5, 1)))
+    assert P2.shape == (5, 2) and Q2.shape == (5, 4)
+    assert fitted.jacobian(np.array([0.3, 0.4])).shape == (2, 2)
+    v2, w2 = fitted.forward_velocity(np.zeros(2), quat.IDENTITY, np.ones(2), np.ones(3))
+    assert v2.shape == (2,) and w2.shape == (3,)
+
+
+# ----------------------------------------------------------------------------- files
+
+
+def test_save_refuses_to_overwrite(tmp_path, fitted):
+    path = tmp_path / "m.npz"
+    path.write_bytes(b"user data")
+    with pytest.raises(FileExistsError, match="overwrite=True"):
+        fitted.save(path)
+    assert path.read_bytes() == b"user data"
+    fitted.save(path, overwrite=True)
+    assert isinstance(load_mapping(path), IterativeMapping)
+
+
+def test_load_missing_file(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        load_mapping(tmp_path / "nothing.npz")
+
+
+def test_load_rejects_garbage(tmp_path):
+    path = tmp_path / "garbage.npz"
+    path.write_bytes(b"\x00not a zip file at all" * 10)
+    with pytest.raises(MappingFileError, match="not a readable"):
+        load_mapping(path)
+
+
+def test_load_rejects_foreign_npz(tmp_path):
+    path = tmp_path / "foreign.npz"
+    np.savez(path, x=np.arange(3))
+    with pytest.raises(MappingFileError, match="no metadata"):
+        load_mapping(path)
+    np.savez(path, meta=np.array(json.dumps({"format": "someone.else", "version": 1})))
+    with pytest.raises(MappingFileError, match="not a drake_teleop mapping file"):
+        load_mapping(path)
+
+
+def test_load_rejects_pickled_objects(tmp_path):
+    path = tmp_path / "pickle.npz"
+    np.savez(path, meta=np.array([{"format": FILE_FORMAT}], dtype=object))
+    with pytest.raises(MappingFileError):
+        load_mapping(path)
+
+
+def _rewrite(src, dst, *, meta_update=None, arrays_update=None, drop=()):
+    with np.load(src, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"][()]))
+        arrays = {k: z[k] for k in z.files if k != "meta"}
+    meta.update(meta_update or {})
+    arrays.update({f"a_{k}": v for k, v in (arrays_update or {}).items()})
+    for k in drop:
+        arrays.pop(f"a_{k}")
+    np.savez(dst, meta=np.array(json.dumps(meta)), **arrays)
+    return dst
+
+
+def test_load_rejects_other_version_and_unknown_kind(tmp_path, fitted):
+    src = fitted.save(tmp_path / "ok.npz")
+    path = _rewrite(src, tmp_path / "v.npz", meta_update={"version": FILE_VERSION + 1})
+    with pytest.raises(MappingFileError, match="version"):
+        load_mapping(path)
+    path = _rewrite(src, tmp_path / "k.npz", meta_update={"kind": "teleporter"})
+    with pytest.raises(MappingFileError, match="unknown mapping kind 'teleporter'"):
+        load_mapping(path)
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"drop": ["rho2"]}, "lacks arrays"),
+        ({"arrays_update": {"c1": np.zeros((3, 3))}}, "c1 has shape"),
+        ({"arrays_update": {"v1": np.zeros((1, 2))}}, "v1 must have shape"),
+        ({"arrays_update": {"r2": np.full((1, 3), np.nan)}}, "r2"),
+        ({"arrays_update": {"c2": np.array(["a"])}}, "non-numeric"),
+        ({"meta_update": {"dim": 3}}, "c1 has shape"),
+    ],
+)
+def test_load_rejects_corrupt_iterative_arrays(tmp_path, fitted, change, match):
+    src = fitted.save(tmp_path / "ok.npz")
+    path = _rewrite(src, tmp_path / "bad.npz", **change)
+    with pytest.raises(MappingFileError, match=match):
+        load_mapping(path)
+
+
+def test_load_rejects_rho_breaking_the_diffeomorphism_bound(tmp_path, fitted):
+    src = fitted.save(tmp_path / "ok.npz")
+    v1 = fitted._arrays()["v1"]
+    rho1 = fitted._arrays()["rho1"].copy()
+    j = int(np.flatnonzero(rho1)[0])
+    rho1[j] = 2.0 * np.sqrt(np.e / 2) / np.linalg.norm(v1[j])
+    path = _rewrite(src, tmp_path / "bad.npz", arrays_update={"rho1": rho1})
+    with pytest.raises(MappingFileError, match="diffeomorphism bound"):
+        load_mapping(path)
+
+
+def test_load_restores_what_was_saved(tmp_path, fitted):
+    m = load_mapping(fitted.save(tmp_path / "m.npz"))
+    assert m.fit_report == fitted.fit_report
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        p = np.array([[0.2, 0.3], [0.9, 0.1]])
+        q = quat.from_yaw(np.array([0.1, -0.4]))
+        for a, b in zip(m.forward(p, q), fitted.forward(p, q), strict=True):
+            np.testing.assert_array_equal(a, b)
