@@ -27,6 +27,7 @@ import numpy as np
 
 from drake_teleop.mappings import quaternion as quat
 from drake_teleop.mappings.poses import Poses
+from drake_teleop.models import ValveParams, valve_grasp_pose
 
 SCENE_DIR = Path(__file__).with_name("scenes")
 
@@ -94,17 +95,17 @@ class ValveSceneConfig:
         local: the operator's side.
         remote: the side the remote robot works on.
         turn_deg: how far the operator turns each valve (about its +z axis).
-        handle_height: distance from the valve frame origin (on the block face) to the
-            handle bar's centre along the valve axis: where the fingers close.
         pregrasp_distance: stand-off along the valve axis before approaching (m).
+        valve: the valves' size, dynamics and friction (``drake_teleop.models.ValveParams``;
+            its ``handle_height`` is where the fingers close).
     """
 
     name: str = "custom"
     local: ValveSideConfig = field(default_factory=ValveSideConfig)
     remote: ValveSideConfig = field(default_factory=ValveSideConfig)
     turn_deg: float = 90.0
-    handle_height: float = 0.05
     pregrasp_distance: float = 0.10
+    valve: ValveParams = field(default_factory=ValveParams)
 
 
 # ----------------------------------------------------------------------------------------
@@ -167,14 +168,17 @@ def check_scene(scene: ValveSceneConfig) -> None:
     Both sides must have the same number (>= 2) of valves, finite poses, and every grasp
     point inside the Panda's comfortable workspace (:data:`COMFORT_X` etc., base frame).
     """
-    if not np.isfinite([scene.turn_deg, scene.handle_height, scene.pregrasp_distance]).all():
-        raise SceneError("turn_deg, handle_height and pregrasp_distance must be finite")
+    if not np.isfinite([scene.turn_deg, scene.pregrasp_distance]).all():
+        raise SceneError("turn_deg and pregrasp_distance must be finite")
+    try:
+        scene.valve.validate()
+    except ValueError as e:
+        raise SceneError(f"valve: {e}") from None
     if not 0 < abs(scene.turn_deg) <= 180:
         raise SceneError(f"turn_deg must be in (0, 180] in magnitude; got {scene.turn_deg}")
-    if not 0 < scene.handle_height < 0.3 or not 0.02 < scene.pregrasp_distance < 0.4:
+    if not 0.02 < scene.pregrasp_distance < 0.4:
         raise SceneError(
-            "handle_height must be in (0, 0.3) m and pregrasp_distance in "
-            f"(0.02, 0.4) m; got {scene.handle_height}, {scene.pregrasp_distance}"
+            f"pregrasp_distance must be in (0.02, 0.4) m; got {scene.pregrasp_distance}"
         )
     n = {side: len(getattr(scene, side).valves) for side in ("local", "remote")}
     if n["local"] != n["remote"] or n["local"] < 2:
@@ -235,22 +239,15 @@ def _side(scene: ValveSceneConfig, side: str) -> ValveSideConfig:
     return getattr(scene, side)
 
 
-def X_VG(handle_height: float, angle_rad: float = 0.0):
-    """Grasp frame in the valve frame, the handle turned by ``angle_rad``.
-
-    The tool points into the valve (``G``'s z = ``-V``'s z) and the fingers close along
-    ``V``'s y, across the handle bar (which lies along ``V``'s x).
-    """
-    from pydrake.math import RigidTransform, RotationMatrix
-
-    R = RotationMatrix.MakeZRotation(angle_rad).multiply(RotationMatrix.MakeYRotation(np.pi))
-    return RigidTransform(R, [0.0, 0.0, handle_height])
-
-
 def grasp_transforms(scene: ValveSceneConfig, side: str, angle_rad: float = 0.0) -> list:
-    """``X_WG`` of the grasp of each valve on ``side`` (handle at ``angle_rad``)."""
-    X = X_VG(scene.handle_height, angle_rad)
-    return [X_WV.multiply(X) for X_WV in valve_transforms(scene, side)]
+    """``X_WG`` of the grasp of each valve on ``side`` (handle at ``angle_rad``).
+
+    The tool centre point on the valve axis at the bar's centre, the tool pointing into the
+    valve and the fingers closing across the bar (``drake_teleop.models.valve_grasp_pose``).
+    """
+    return [
+        valve_grasp_pose(X_WV, scene.valve, angle_rad) for X_WV in valve_transforms(scene, side)
+    ]
 
 
 def transforms_to_poses(transforms) -> Poses:
@@ -598,3 +595,29 @@ def cube_grid(center, half_size: float = 0.2, n: int = 5) -> np.ndarray:
                 pts[:, d] = w
                 lines.append(pts + c)
     return np.array(lines)
+
+
+#: Gripper commands: fully open, and closed (the PD squeezes the handle between the pads).
+GRIPPER_OPEN_M = 0.08
+GRIPPER_CLOSED_M = 0.0
+
+
+def to_waypoints(goals: list[SubGoal]) -> list:
+    """The plan as :class:`drake_teleop.systems.Waypoint` s for the ``ScriptedOperator``.
+
+    A sub-goal's hold time is added to its move duration: the operator keeps the hand
+    still at the target while the gripper closes or opens.
+    """
+    from drake_teleop.systems.operator import Waypoint
+
+    return [
+        Waypoint(
+            pose=g.X_WE,
+            duration_s=g.duration_s + g.hold_s,
+            gripper_width=GRIPPER_CLOSED_M if g.gripper_closed else GRIPPER_OPEN_M,
+            position_tolerance=g.position_tolerance_m,
+            angle_tolerance=g.angle_tolerance_rad,
+            timeout_s=g.timeout_s,
+        )
+        for g in goals
+    ]
