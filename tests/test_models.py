@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import SceneGraph
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import PackageMap, Parser
@@ -11,7 +12,8 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.primitives import Adder, ConstantVectorSource
+from scipy.optimize import brentq
 
 from drake_teleop import models
 from drake_teleop.models import (
@@ -23,9 +25,17 @@ from drake_teleop.models import (
     PANDA_Q_MIN,
     PANDA_TAU_MAX,
     PANDA_V_MAX,
+    VALVE_SDF_URL,
+    X_HAND_TCP,
+    ValveParams,
     add_model_package,
     add_panda,
+    add_valve,
+    make_valve_sdf,
+    valve_grasp_pose,
+    valve_pregrasp_pose,
 )
+from drake_teleop.systems.valve import ValveFriction, add_valve_friction
 
 # Franka's modified Denavit-Hartenberg table (Craig convention), rows (a, d, alpha) for
 # joints 1..7 and the flange; frame i = frame i-1 * RotX(alpha) TransX(a) RotZ(q) TransZ(d).
@@ -233,3 +243,184 @@ def test_gravity_compensated_arm_holds_still():
     simulator.AdvanceTo(0.1)
     q = plant.GetPositions(plant.GetMyContextFromRoot(simulator.get_context()), h.arm)
     assert np.abs(q - q0).max() > 1e-2
+
+
+# ---------------------------------------------------------------------------------------
+# Valve
+# ---------------------------------------------------------------------------------------
+
+
+def test_valve_sdf_file_matches_generator_and_parses_strictly():
+    text = (models.models_dir() / "valve" / "valve.sdf").read_text()
+    assert text == make_valve_sdf(ValveParams())
+    plant = MultibodyPlant(0.001)
+    scene_graph = SceneGraph()
+    plant.RegisterAsSourceForSceneGraph(scene_graph)
+    parser = Parser(plant, scene_graph)
+    parser.SetStrictParsing()
+    add_model_package(parser)
+    (instance,) = parser.AddModels(url=VALVE_SDF_URL)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("valve_block", instance))
+    plant.Finalize()
+    assert plant.num_positions() == 1 and plant.num_actuated_dofs(instance) == 1
+    handle = plant.GetBodyByName("valve_handle", instance)
+    assert handle.default_spatial_inertia().IsPhysicallyValid()
+    joint = plant.GetJointByName("valve_joint", instance)
+    assert joint.default_damping() == pytest.approx(ValveParams().damping)
+    # The axis is the block's outward normal: turning moves the bar's end about V's z.
+    context = plant.CreateDefaultContext()
+    joint.set_angle(context, np.pi / 2)
+    X_VH = plant.CalcRelativeTransform(
+        context, plant.GetFrameByName("valve_block", instance), handle.body_frame()
+    )
+    np.testing.assert_allclose(
+        X_VH.rotation().matrix(), RotationMatrix.MakeZRotation(np.pi / 2).matrix(), atol=1e-12
+    )
+    np.testing.assert_allclose(X_VH.translation(), 0.0, atol=1e-12)
+
+
+def test_valve_params_yaml_and_validation():
+    params = yaml_load_typed(schema=ValveParams, data="friction_torque: 0.5\nhandle_length: 0.1")
+    assert params.friction_torque == 0.5 and params.handle_length == 0.1
+    assert params.damping == ValveParams().damping
+    with pytest.raises(ValueError, match="handle_thickness"):
+        make_valve_sdf(ValveParams(handle_thickness=0.09))
+    with pytest.raises(ValueError, match="hub_radius"):
+        ValveParams(hub_radius=0.02).validate()
+    with pytest.raises(ValueError, match="damping"):
+        ValveParams(damping=-1.0).validate()
+    with pytest.raises(ValueError, match="finite"):
+        ValveParams(friction_torque=float("nan")).validate()
+    with pytest.raises(ValueError, match="too stiff"):
+        ValveFriction(ValveParams(friction_speed=0.001), time_step=0.001)
+    ValveFriction(ValveParams(friction_speed=0.001), time_step=0.0)  # continuous: no bound
+
+
+def _valve_sim(applied_torque: float, *, friction: bool, params=None, T=1.0):
+    params = ValveParams() if params is None else params
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, 0.001)
+    X_WV = RigidTransform(RollPitchYaw(0.3, -0.5, 0.2), [0.5, 0.1, 0.3])
+    valve = add_valve(plant, name="valve0", X_WV=X_WV, params=params)
+    plant.Finalize()
+    source = builder.AddSystem(ConstantVectorSource([applied_torque]))
+    if friction:
+        adder = builder.AddSystem(Adder(2, 1))
+        friction_system = builder.AddSystem(ValveFriction(params, time_step=plant.time_step()))
+        builder.Connect(
+            plant.get_state_output_port(valve.instance), friction_system.get_input_port()
+        )
+        builder.Connect(friction_system.GetOutputPort("actuation"), adder.get_input_port(0))
+        builder.Connect(source.get_output_port(), adder.get_input_port(1))
+        builder.Connect(adder.get_output_port(), plant.get_actuation_input_port(valve.instance))
+    else:
+        builder.Connect(source.get_output_port(), plant.get_actuation_input_port(valve.instance))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(T)
+    context = simulator.get_context()
+    angle, rate = plant.get_state_output_port(valve.instance).Eval(
+        plant.GetMyContextFromRoot(context)
+    )
+    if friction:
+        sensed = friction_system.GetOutputPort("angle").Eval(
+            friction_system.GetMyContextFromRoot(context)
+        )
+        assert sensed[0] == angle
+    return angle, rate
+
+
+def test_valve_turns_under_torque_with_damping():
+    params = ValveParams()
+    tau, b, inertia, T = 0.2, params.damping, params.axis_inertia(), 1.0
+    angle, rate = _valve_sim(tau, friction=False, T=T)
+    # I theta'' = tau - b theta', from rest (gravity acts along the axis of a centred bar
+    # only, so it exerts no torque).
+    k = b / inertia
+    expected_rate = tau / b * (1 - np.exp(-k * T))
+    expected_angle = tau / b * (T - (1 - np.exp(-k * T)) / k)
+    assert rate == pytest.approx(expected_rate, rel=0.02)
+    assert angle == pytest.approx(expected_angle, rel=0.02)
+
+
+@pytest.mark.parametrize("applied", [0.15, 0.6])
+def test_valve_friction_resists(applied):
+    params = ValveParams()
+    tau_c, w_s, b = params.friction_torque, params.friction_speed, params.damping
+    angle, rate = _valve_sim(applied, friction=True, T=2.0)
+    # Steady rate where friction plus damping balance the applied torque.
+    omega = brentq(lambda w: applied - tau_c * np.tanh(w / w_s) - b * w, 0.0, applied / b)
+    assert rate == pytest.approx(omega, rel=0.03)
+    free_angle, _ = _valve_sim(applied, friction=False, T=2.0)
+    # Friction takes at least tau_c of the applied torque once the valve moves.
+    assert 0 < angle < (1 - 0.9 * min(tau_c / applied, 1.0)) * free_angle
+    if applied < tau_c:
+        assert rate < 0.6 * w_s  # below the breakaway torque it only creeps
+
+
+def test_add_valve_friction_wires_and_names():
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, 0.001)
+    valve = add_valve(plant, name="valve3")
+    plant.Finalize()
+    friction = add_valve_friction(builder, plant, valve)
+    assert friction.get_name() == "valve3_friction"
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyContextFromRoot(context)
+    valve.joint.set_angular_rate(plant_context, 1.0)
+    tau = friction.GetOutputPort("actuation").Eval(friction.GetMyContextFromRoot(context))
+    assert tau[0] == pytest.approx(-ValveParams().friction_torque * np.tanh(10.0))
+
+
+def test_grasp_pose_fits_hand_around_handle():
+    """The Panda hand at the grasp pose: open, it clears the valve; closing, it pinches the bar."""
+    params = ValveParams()
+    X_WV = RigidTransform(RollPitchYaw(0.0, -np.pi / 2, 0.4), [0.6, 0.0, 0.4])
+    angle = 0.7
+    X_WE = valve_grasp_pose(X_WV, params, angle)
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.001)
+    parser = Parser(plant)
+    add_model_package(parser)
+    (hand,) = parser.AddModels(url=PANDA_HAND_URL)
+    plant.WeldFrames(
+        plant.world_frame(),
+        plant.GetFrameByName("panda_hand", hand),
+        X_WE.multiply(X_HAND_TCP.inverse()),
+    )
+    valve = add_valve(plant, name="valve", X_WV=X_WV, params=params)
+    plant.Finalize()
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyContextFromRoot(context)
+    valve.joint.set_angle(plant_context, angle)
+    X_WE_check = plant.CalcRelativeTransform(
+        plant_context, plant.world_frame(), plant.GetFrameByName("panda_hand_tcp", hand)
+    )
+    np.testing.assert_allclose(X_WE_check.GetAsMatrix4(), X_WE.GetAsMatrix4(), atol=1e-12)
+    query_port = scene_graph.get_query_output_port()
+    sg_context = scene_graph.GetMyContextFromRoot(context)
+
+    def contacts(q_finger):
+        plant.SetPositions(plant_context, hand, [q_finger, q_finger])
+        query = query_port.Eval(sg_context)
+        inspector = query.inspector()
+        return {
+            tuple(sorted((inspector.GetName(p.id_A), inspector.GetName(p.id_B))))
+            for p in query.ComputePointPairPenetration()
+        }
+
+    assert contacts(PANDA_FINGER_MAX) == set()
+    half = 0.5 * params.handle_thickness
+    assert contacts(half + 0.002) == set()
+    assert contacts(half - 0.001) == {
+        ("panda_hand::panda_leftfinger_pad", "valve::handle_collision"),
+        ("panda_hand::panda_rightfinger_pad", "valve::handle_collision"),
+    }
+    # Pre-grasp: backed off along the valve axis by the stand-off.
+    X_pre = valve_pregrasp_pose(X_WV, params, 0.1, angle)
+    axis_W = X_WV.rotation().matrix()[:, 2]
+    np.testing.assert_allclose(X_pre.translation() - X_WE.translation(), 0.1 * axis_W, atol=1e-12)
+    with pytest.raises(ValueError, match="standoff"):
+        valve_pregrasp_pose(X_WV, params, -0.1)
