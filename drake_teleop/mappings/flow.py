@@ -1,0 +1,524 @@
+"""The neural-network mapping of the paper's Section V: a Real NVP position flow and an
+orientation network.
+
+Position: ``phi_x`` is a stack of affine coupling layers (Dinh et al., Real NVP). Layer
+``k`` updates one coordinate ``b = k mod D`` from the others ``a``::
+
+    x'_b = x_b * exp(s(x_a)) + t(x_a),      x'_a = x_a,
+
+with ``s`` and ``t`` the two outputs of one small tanh MLP and ``s`` bounded by
+``S tanh(. / S)``. Each layer's Jacobian is the identity except row ``b``, whose diagonal
+entry ``exp(s) > 0``; the product of such matrices is a permuted triangular matrix with
+positive determinant ``prod exp(s)``, so ``phi_x`` is a diffeomorphism and its inverse is
+exact and closed-form: ``x_b = (x'_b - t(x_a)) exp(-s(x_a))``, layers in reverse order.
+
+Orientation: a fully connected tanh network ``x -> r`` and ``g(x) = exp(pi/2 r)``, trained on
+``r_i = (2/pi) log(q'_i * conj(q_i))``. In 2D ``r`` is the z component only, so ``g`` is
+always a rotation about z.
+
+Training minimises the paper's ``Q = Q1 + Q2``::
+
+    Q1 = mean_i ||phi_x(x_i) - x'_i|| + lambda1 mean_s ||J(x_s) - alpha I||_F
+    Q2 = mean_i d(g(x_i) q_i, q'_i) + lambda2 mean_s d(g(x_s), 1) + lambda3 mean_n w_n^2
+
+with ``x_s ~ N(mu_A, 3 Sigma_A)`` redrawn every step and ``alpha = exp(log_alpha) > 0``
+trainable. Why it trains in seconds rather than the paper's hours:
+
+* the Jacobian is propagated in closed form through the layers together with the points
+  (forward-mode through the tiny MLPs), so the penalty costs one extra batch, not a
+  ``vmap(jacrev)``;
+* both networks start as the identity (zero last layers) on coordinates normalised by the
+  local data's centre and spread, with the mean offset of the data added back;
+* Adam with a decaying learning rate, then a Levenberg-Marquardt polish of the position
+  flow on the same objective written as iteratively reweighted least squares (the mean of
+  norms is a sum of squares with weights ``1 / ||e||``), which is what takes the last
+  millimetres off;
+* float64 throughout (the networks are tiny, so it costs little and the polish needs it).
+
+Evaluation uses the weights copied into NumPy arrays (no autograd); ``torch`` is imported
+only to fit.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+
+import numpy as np
+
+from drake_teleop.mappings import quaternion as quat
+from drake_teleop.mappings.base import (
+    FitReport,
+    Mapping,
+    MappingFileError,
+    mapping_errors,
+    register_mapping,
+)
+from drake_teleop.mappings.poses import MappingInputError, Poses, check_fit_data
+
+#: Bound of the log-scale of each coupling layer: ``exp(s)`` stays in ``[e^-2, e^2]``.
+DEFAULT_SCALE_BOUND = 2.0
+_EPS = 1e-12
+
+
+# --------------------------------------------------------------------------------------
+# Network evaluation shared by NumPy (inference) and torch (training): ``xp`` is the module.
+# --------------------------------------------------------------------------------------
+def _mlp(xp, layers, x, tangent=None):
+    """tanh MLP; with ``tangent`` (M, in, k) also returns d out / d (whatever x depends on)."""
+    h, T = x, tangent
+    last = len(layers) - 1
+    for i, (W, b) in enumerate(layers):
+        z = h @ W.T + b
+        if T is not None:
+            T = W @ T
+        if i < last:
+            h = xp.tanh(z)
+            if T is not None:
+                T = (1.0 - h * h)[:, :, None] * T
+        else:
+            h = z
+    return h, T
+
+
+def _coupling(xp, layers, cols, b, S, jac_rows=None, inverse=False):
+    """One coupling layer on coordinate columns ``cols`` (list of (M,)); returns new cols
+    (and new Jacobian rows if ``jac_rows`` is given: list of (M, D) rows of d x / d x0)."""
+    D = len(cols)
+    a_idx = [i for i in range(D) if i != b]
+    a = xp.stack([cols[i] for i in a_idx], 1) if D > 2 else cols[a_idx[0]][:, None]
+    if jac_rows is not None:
+        W1 = layers[0][0]
+        # d (W1 a) / d a is W1 for every point: start the tangent after the first layer.
+        h1 = xp.tanh(a @ W1.T + layers[0][1])
+        T1 = (1.0 - h1 * h1)[:, :, None] * W1[None]
+        o, T = _mlp(xp, layers[1:], h1, T1)
+    else:
+        o, _ = _mlp(xp, layers, a)
+    u = o[:, 0] / S
+    s = S * xp.tanh(u)
+    t = o[:, 1]
+    es = xp.exp(s)
+    new = list(cols)
+    if inverse:
+        new[b] = (cols[b] - t) / es
+        return new
+    new[b] = cols[b] * es + t
+    if jac_rows is None:
+        return new
+    th = xp.tanh(u)
+    ds = (1.0 - th * th)[:, None] * T[:, 0, :]  # (M, D-1)
+    dt = T[:, 1, :]
+    coef = cols[b][:, None] * es[:, None] * ds + dt  # d x'_b / d x_a
+    row = es[:, None] * jac_rows[b]
+    for j, i in enumerate(a_idx):
+        row = row + coef[:, j : j + 1] * jac_rows[i]
+    rows = list(jac_rows)
+    rows[b] = row
+    return new, rows
+
+
+def _flow(xp, couplings, S, x, with_jac=False, tangent=None):
+    """Normalised flow ``f``: (M, D) -> (M, D) [, (M, D, D)].
+
+    With ``tangent`` (M, D, k) the second output is ``J @ tangent`` instead of ``J``
+    (forward mode: one velocity costs one column, not D)."""
+    D = x.shape[1]
+    cols = [x[:, i] for i in range(D)]
+    rows = None
+    if tangent is not None:
+        with_jac = True
+        rows = [tangent[:, i, :] for i in range(D)]
+    elif with_jac:
+        eye = xp.eye(D, dtype=x.dtype)
+        rows = [xp.ones_like(x[:, :1]) * eye[i][None, :] for i in range(D)]
+    for k, layers in enumerate(couplings):
+        if with_jac:
+            cols, rows = _coupling(xp, layers, cols, k % D, S, rows)
+        else:
+            cols = _coupling(xp, layers, cols, k % D, S)
+    y = xp.stack(cols, 1)
+    return (y, xp.stack(rows, 1)) if with_jac else y
+
+
+def _flow_inverse(xp, couplings, S, y):
+    D = y.shape[1]
+    cols = [y[:, i] for i in range(D)]
+    for k in range(len(couplings) - 1, -1, -1):
+        cols = _coupling(xp, couplings[k], cols, k % D, S, inverse=True)
+    return xp.stack(cols, 1)
+
+
+def _left_jacobian_coeffs(theta):
+    """``(1 - cos t) / t^2`` and ``(t - sin t) / t^3`` with their series near 0."""
+    small = theta < 1e-4
+    ts = np.where(small, 1.0, theta)
+    a = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(ts)) / ts**2)
+    b = np.where(small, 1.0 / 6.0 - theta**2 / 120.0, (ts - np.sin(ts)) / ts**3)
+    return a, b
+
+
+def _skew(v):
+    z = np.zeros(v.shape[:-1])
+    x, y, w = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack(
+        [np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2
+    )
+
+
+@register_mapping
+class FlowMapping(Mapping):
+    """Real NVP position flow plus orientation network (paper Section V).
+
+    Build one with :meth:`fit`, or load a saved one with ``load_mapping``.
+
+    Args:
+        dim: workspace dimension D (2 or 3).
+        couplings: per coupling layer, the ``(W, b)`` pairs of its MLP (input D-1, output
+            ``(s, t)``).
+        orientation: the ``(W, b)`` pairs of the orientation network (input D, output 1 in
+            2D (the z part of ``r``), 3 in 3D).
+        center: (D,) centre ``c`` of the local data used to normalise positions.
+        spread: scalar ``sigma``: positions enter the networks as ``(x - c) / sigma``.
+        offset: (D,) added to the output: ``phi_x(x) = sigma f((x - c)/sigma) + c + offset``.
+        alpha: the fitted Jacobian scale of the penalty ``|J - alpha I|``.
+        scale_bound: ``S`` in ``s = S tanh(. / S)``.
+    """
+
+    kind = "flow"
+
+    def __init__(
+        self,
+        dim,
+        couplings,
+        orientation,
+        center,
+        spread,
+        offset,
+        alpha=1.0,
+        scale_bound=DEFAULT_SCALE_BOUND,
+        *,
+        fit_report: FitReport | None = None,
+    ):
+        super().__init__(dim, fit_report)
+        self._couplings = [
+            [(np.ascontiguousarray(W, float), np.ascontiguousarray(b, float)) for W, b in layers]
+            for layers in couplings
+        ]
+        self._orientation = [
+            (np.ascontiguousarray(W, float), np.ascontiguousarray(b, float)) for W, b in orientation
+        ]
+        self._center = np.asarray(center, float).reshape(dim)
+        self._spread = float(spread)
+        self._offset = np.asarray(offset, float).reshape(dim)
+        self._alpha = float(alpha)
+        self._S = float(scale_bound)
+        self._check()
+
+    def _check(self):
+        D = self._dim
+        if not (self._spread > 0 and math.isfinite(self._spread)):
+            raise MappingFileError(f"spread must be positive, got {self._spread}")
+        if not (self._S > 0 and math.isfinite(self._S)):
+            raise MappingFileError(f"scale_bound must be positive, got {self._S}")
+        if not self._couplings:
+            raise MappingFileError("a flow needs at least one coupling layer")
+
+        def chain(layers, n_in, n_out, what):
+            if not layers:
+                raise MappingFileError(f"{what} has no layers")
+            width = n_in
+            for j, (W, b) in enumerate(layers):
+                if W.ndim != 2 or W.shape[1] != width or b.shape != (W.shape[0],):
+                    raise MappingFileError(
+                        f"{what} layer {j}: weight {W.shape} / bias {b.shape} "
+                        f"do not fit an input of width {width}"
+                    )
+                if not (np.isfinite(W).all() and np.isfinite(b).all()):
+                    raise MappingFileError(f"{what} layer {j} has non-finite weights")
+                width = W.shape[0]
+            if width != n_out:
+                raise MappingFileError(f"{what} outputs {width} values, expected {n_out}")
+
+        for k, layers in enumerate(self._couplings):
+            chain(layers, D - 1, 2, f"coupling {k}")
+        chain(self._orientation, D, 1 if D == 2 else 3, "orientation network")
+        for name, v in (("center", self._center), ("offset", self._offset)):
+            if not np.isfinite(v).all():
+                raise MappingFileError(f"{name} is not finite")
+
+    # ----- evaluation (NumPy) -----
+    def _normalise(self, p):
+        return (p - self._center) / self._spread
+
+    def _rotvec(self, xn, tangent=None):
+        """``rho = pi/2 r`` as (M, 3) (and d rho / d x_n (M, 3, D))."""
+        r, T = _mlp(np, self._orientation, xn, tangent)
+        half_pi = 0.5 * np.pi
+        if self._dim == 2:
+            rho = np.zeros((len(xn), 3))
+            rho[:, 2] = half_pi * r[:, 0]
+            if T is None:
+                return rho, None
+            dR = np.zeros((len(xn), 3, 2))
+            dR[:, 2, :] = half_pi * T[:, 0, :]
+            return rho, dR
+        return half_pi * r, None if T is None else half_pi * T
+
+    def _pose(self, p):
+        xn = self._normalise(p)
+        y = _flow(np, self._couplings, self._S, xn)
+        rho, _ = self._rotvec(xn)
+        return y * self._spread + self._center + self._offset, quat.exp(rho)
+
+    def _inverse_pose(self, p2):
+        y = (p2 - self._center - self._offset) / self._spread
+        xn = _flow_inverse(np, self._couplings, self._S, y)
+        rho, _ = self._rotvec(xn)
+        return xn * self._spread + self._center, quat.exp(rho)
+
+    def _angular_map(self, rho, drho):
+        """``W`` (or ``W v``): from ``d rho`` (M, 3, k) to the angular velocity of g."""
+        if self._dim == 2:
+            # About a fixed axis the angular velocity is just d(2 rho)/dt.
+            return 2.0 * drho
+        # w_g = 2 vec(dg/dt conj g) for g = exp(rho) is the world-frame angular velocity of
+        # the rotation vector 2 rho: J_left(2 rho) d(2 rho)/dt.
+        th = 2.0 * np.linalg.norm(rho, axis=1)
+        ca, cb = _left_jacobian_coeffs(th)
+        K = _skew(2.0 * rho)
+        JL = np.eye(3) + ca[:, None, None] * K + cb[:, None, None] * (K @ K)
+        return 2.0 * JL @ drho
+
+    def _derivatives(self, p):
+        xn = self._normalise(p)
+        y, J = _flow(np, self._couplings, self._S, xn, with_jac=True)
+        M, D = p.shape
+        T0 = np.broadcast_to(np.eye(D) / self._spread, (M, D, D))
+        rho, drho = self._rotvec(xn, T0)
+        W = self._angular_map(rho, drho)
+        return y * self._spread + self._center + self._offset, quat.exp(rho), J, W
+
+    def _forward_velocity(self, p, v, w):
+        xn = self._normalise(p)
+        # v enters the networks as d x_n / dt = v / sigma; the flow's output is scaled back.
+        _, Jv = _flow(np, self._couplings, self._S, xn, tangent=v[:, :, None])
+        rho, drho = self._rotvec(xn, v[:, :, None] / self._spread)
+        Wv = self._angular_map(rho, drho)[:, :, 0]
+        return Jv[:, :, 0], quat.rotate(quat.exp(rho), w) + Wv
+
+    # ----- persistence -----
+    def _arrays(self):
+        out = {}
+        for k, layers in enumerate(self._couplings):
+            for j, (W, b) in enumerate(layers):
+                out[f"c{k}_W{j}"] = W
+                out[f"c{k}_b{j}"] = b
+        for j, (W, b) in enumerate(self._orientation):
+            out[f"o_W{j}"] = W
+            out[f"o_b{j}"] = b
+        out["center"] = self._center
+        out["offset"] = self._offset
+        return out
+
+    def _config(self):
+        return {
+            "coupling_layers": len(self._couplings),
+            "coupling_depth": len(self._couplings[0]),
+            "orientation_depth": len(self._orientation),
+            "spread": self._spread,
+            "alpha": self._alpha,
+            "scale_bound": self._S,
+        }
+
+    @classmethod
+    def _from_saved(cls, dim, config, arrays, fit_report):
+        try:
+            K = int(config["coupling_layers"])
+            depths = [int(config["coupling_depth"])] * K
+            od = int(config["orientation_depth"])
+            couplings = [
+                [(arrays[f"c{k}_W{j}"], arrays[f"c{k}_b{j}"]) for j in range(depths[k])]
+                for k in range(K)
+            ]
+            orientation = [(arrays[f"o_W{j}"], arrays[f"o_b{j}"]) for j in range(od)]
+            return cls(
+                dim,
+                couplings,
+                orientation,
+                arrays["center"],
+                float(config["spread"]),
+                arrays["offset"],
+                float(config["alpha"]),
+                float(config["scale_bound"]),
+                fit_report=fit_report,
+            )
+        except KeyError as e:
+            raise MappingFileError(f"flow mapping file lacks {e}") from e
+        except ValueError as e:
+            if isinstance(e, MappingFileError):
+                raise
+            raise MappingFileError(f"flow mapping data is malformed: {e}") from e
+
+    # ----- torch view (training and tests) -----
+    def torch_parameters(self):
+        """The weights as float64 torch tensors: ``(couplings, orientation)`` lists of
+        ``(W, b)``, for checking the NumPy path against autograd."""
+        import torch
+
+        def t(a):
+            return torch.tensor(a, dtype=torch.float64)
+
+        return (
+            [[(t(W), t(b)) for W, b in layers] for layers in self._couplings],
+            [(t(W), t(b)) for W, b in self._orientation],
+        )
+
+    def torch_forward(self, p, with_jac=False):
+        """``phi_x`` (and ``J``) evaluated with torch ops on a torch (M, D) tensor."""
+        import torch
+
+        cp, _ = self.torch_parameters()
+        c = torch.tensor(self._center)
+        xn = (p - c) / self._spread
+        out = _flow(torch, cp, self._S, xn, with_jac)
+        off = c + torch.tensor(self._offset)
+        if with_jac:
+            return out[0] * self._spread + off, out[1]
+        return out * self._spread + off
+
+    def torch_rotvec(self, p):
+        """``r(x)`` (the network output, (M, 1) in 2D) with torch ops."""
+        import torch
+
+        _, op = self.torch_parameters()
+        xn = (p - torch.tensor(self._center)) / self._spread
+        return _mlp(torch, op, xn)[0]
+
+    # ----- fitting -----
+    @classmethod
+    def fit(
+        cls,
+        local: Poses,
+        remote: Poses,
+        coupling_layers: int = 4,
+        hidden_units: int = 24,
+        lambdas=(0.002, 0.01, 0.3),
+        jacobian_samples: int = 200,
+        position_tolerance: float = 1e-3,
+        orientation_tolerance: float = 0.025,
+        max_seconds: float = 120.0,
+        seed: int = 0,
+        progress: bool = True,
+        coupling_hidden_layers: int = 2,
+        orientation_hidden_layers: int = 4,
+        orientation_units: int = 24,
+        scale_bound: float = DEFAULT_SCALE_BOUND,
+        learning_rate: float = 1e-2,
+        polish: bool = True,
+        callback=None,
+    ) -> FlowMapping:
+        """Train the flow and orientation networks on corresponding poses.
+
+        Args:
+            local, remote: corresponding poses ``A`` and ``B``.
+            coupling_layers: number ``K`` of affine coupling layers.
+            hidden_units: width of the hidden layers of each coupling MLP.
+            lambdas: ``(lambda1, lambda2, lambda3)``: Jacobian penalty, identity prior of the
+                orientation, L2 on the orientation weights (applied to their mean square).
+            jacobian_samples: ``N1``, samples ``x_s ~ N(mu_A, 3 Sigma_A)`` per step.
+            position_tolerance: stop when the mean position error is below this (m).
+            orientation_tolerance: ... and the mean full rotation angle error below this (rad).
+            max_seconds: give up after this long (``converged=False`` and a warning).
+            seed: seeds initialisation and sampling; a seed gives the same mapping.
+            progress: show a tqdm progress bar with the current errors.
+            coupling_hidden_layers: hidden layers of each coupling MLP.
+            orientation_hidden_layers, orientation_units: the orientation network (paper: 4 x 24).
+            scale_bound: ``S`` bounding each log-scale ``s``.
+            learning_rate: initial Adam learning rate.
+            polish: run the Levenberg-Marquardt polish of the position flow.
+            callback: called as ``callback(step, position_error, orientation_error)`` at
+                every check; it may raise ``KeyboardInterrupt`` to stop.
+
+        Returns:
+            The best mapping found; its ``fit_report`` says whether it converged. Ctrl-C
+            (``KeyboardInterrupt``) returns the best mapping so far, not converged.
+        """
+        check_fit_data(local, remote)
+        for name, v, lo in (
+            ("coupling_layers", coupling_layers, 1),
+            ("hidden_units", hidden_units, 1),
+            ("jacobian_samples", jacobian_samples, 1),
+            ("coupling_hidden_layers", coupling_hidden_layers, 1),
+            ("orientation_hidden_layers", orientation_hidden_layers, 1),
+            ("orientation_units", orientation_units, 1),
+        ):
+            if not isinstance(v, int | np.integer) or v < lo:
+                raise MappingInputError(f"{name} must be an integer >= {lo}, got {v!r}")
+        lam = np.asarray(lambdas, dtype=float)
+        if lam.shape != (3,) or not np.isfinite(lam).all() or (lam < 0).any():
+            raise MappingInputError(
+                f"lambdas must be three finite non-negative numbers, got {lambdas!r}"
+            )
+        for name, v in (
+            ("position_tolerance", position_tolerance),
+            ("orientation_tolerance", orientation_tolerance),
+            ("max_seconds", max_seconds),
+            ("scale_bound", scale_bound),
+            ("learning_rate", learning_rate),
+        ):
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise MappingInputError(f"{name} must be a positive finite number, got {v!r}")
+        from drake_teleop.mappings._flow_train import train
+
+        return train(
+            cls,
+            local,
+            remote,
+            coupling_layers=coupling_layers,
+            hidden_units=hidden_units,
+            lambdas=tuple(float(x) for x in lam),
+            jacobian_samples=jacobian_samples,
+            position_tolerance=position_tolerance,
+            orientation_tolerance=orientation_tolerance,
+            max_seconds=max_seconds,
+            seed=seed,
+            progress=progress,
+            coupling_hidden_layers=coupling_hidden_layers,
+            orientation_hidden_layers=orientation_hidden_layers,
+            orientation_units=orientation_units,
+            scale_bound=scale_bound,
+            learning_rate=learning_rate,
+            polish=polish,
+            callback=callback,
+        )
+
+
+def _report(mapping, local, remote, t0, converged, steps, extra) -> FitReport:
+    ep, eq = mapping_errors(mapping, local, remote)
+    return FitReport(
+        float(ep.mean()),
+        float(eq.mean()),
+        time.perf_counter() - t0,
+        converged=converged,
+        kernels=len(mapping._couplings),
+        iterations=steps,
+        max_position_error_m=float(ep.max()),
+        max_orientation_error_rad=float(eq.max()),
+        extra=extra,
+    )
+
+
+def _warn_not_converged(report: FitReport, why: str, pos_tol, ori_tol) -> None:
+    warnings.warn(
+        f"FlowMapping.fit {why}: position error {report.position_error_m:.3g} m "
+        f"(tolerance {pos_tol:g}), orientation error "
+        f"{report.orientation_error_rad:.3g} rad (tolerance {ori_tol:g}); returning "
+        "the best mapping found (converged=False)",
+        RuntimeWarning,
+        stacklevel=3,
+    )
+
+
+__all__ = ["FlowMapping"]
