@@ -18,7 +18,7 @@ from drake_teleop.mappings.poses import MappingInputError, Poses, check_fit_data
 DEFAULT_MAX_KERNELS = 20000
 
 # rho_2 is searched over log(rho_2) in [log(RHO2_LO_FACTOR / L), log(RHO2_HI_FACTOR / d)],
-# L the diameter of the fitted local points and d their smallest non-zero distance.
+# L the diagonal of the fitted local points' bounding box, d their smallest non-zero distance.
 RHO2_LO_FACTOR = 1e-2
 RHO2_HI_FACTOR = 3.0
 
@@ -41,13 +41,15 @@ def _check_param(name: str, value, lo: float, hi: float, *, lo_open=True, hi_ope
 
 
 def _rho2_interval(p: np.ndarray) -> tuple[float, float]:
-    diff = p[:, None, :] - p[None, :, :]
-    dist = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
-    nonzero = dist[dist > 0.0]
-    # check_fit_data admits repeated points only with equal targets; all repeated means
-    # one distinct point, where any rho_2 works.
-    diameter = float(nonzero.max()) if nonzero.size else 1.0
-    d_min = float(nonzero.min()) if nonzero.size else 1.0
+    from scipy.spatial import cKDTree
+
+    # check_fit_data admits repeated points only with equal targets; they add no distance.
+    u = np.unique(p, axis=0)
+    if len(u) < 2:
+        return RHO2_LO_FACTOR, RHO2_HI_FACTOR  # one distinct point: any width fits it
+    d_min = float(cKDTree(u).query(u, k=2)[0][:, 1].min())
+    # The bounding-box diagonal bounds the diameter within a factor sqrt(D), in O(N).
+    diameter = float(np.linalg.norm(u.max(0) - u.min(0)))
     return RHO2_LO_FACTOR / diameter, RHO2_HI_FACTOR / d_min
 
 
@@ -178,8 +180,8 @@ class IterativeMapping(Mapping):
         ``v2 = (q'_n * conj(qhat_n)) ** beta_orientation``, and picks each width by a
         bounded scalar (Brent) minimisation of the mean error: ``rho1`` on
         ``(0, mu * rho_max(v1))`` and ``rho2`` over ``log rho2`` in
-        ``[log(0.01 / L), log(3 / d)]`` (``L``: diameter of the local points, ``d``: their
-        smallest non-zero distance), i.e. from a kernel flat over the whole data to one
+        ``[log(0.01 / L), log(3 / d)]`` (``L``: bounding-box diagonal of the local points,
+        ``d``: their smallest non-zero distance), i.e. from a kernel flat over the whole data to one
         that reaches the nearest other point with weight ``e^-9``. Once one error is within
         its tolerance, that kind of kernel is no longer added.
 

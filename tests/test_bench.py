@@ -1,0 +1,28 @@
+"""The benchmark command runs end to end and reports what it claims."""
+
+from drake_teleop import cli
+from drake_teleop.commands import bench
+
+
+def test_bench_prints_table_and_paper_figures(capsys):
+    rc = bench.main(["--ns", "1", "2", "--repeats", "5", "--train-repeats", "1", "--markdown"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "load average" in out and "first calls" in out
+    rows = [line for line in out.splitlines() if line.startswith("| 1 |")]
+    assert len(rows) == 1
+    cells = [c.strip() for c in rows[0].strip("|").split("|")]
+    assert cells[1] == "5" and cells[6] == "yes"
+    assert cells[2].endswith("[0.051]") and cells[7].endswith("[0.44]")
+    assert any(line.startswith("| 2 | 10 |") for line in out.splitlines())
+    assert "N_s=1: " in out
+
+
+def test_bench_is_a_cli_subcommand(capsys):
+    assert cli.main(["bench", "--ns", "1", "--repeats", "3", "--train-repeats", "1"]) == 0
+    assert "Iterative mapping" in capsys.readouterr().out
+
+
+def test_bench_rejects_bad_options(capsys):
+    assert bench.main(["--ns", "0"]) == 2
+    assert "--ns" in capsys.readouterr().err
