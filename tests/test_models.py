@@ -8,11 +8,23 @@ from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import SceneGraph
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import PackageMap, Parser
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
-from pydrake.multibody.tree import BodyIndex
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    AddMultibodyPlantSceneGraph,
+    MultibodyPlant,
+    MultibodyPlantConfig,
+)
+from pydrake.multibody.tree import (
+    BodyIndex,
+    FixedOffsetFrame,
+    PdControllerGains,
+    RevoluteJoint,
+    SpatialInertia,
+)
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Adder, ConstantVectorSource
+from pydrake.systems.primitives import Adder, ConstantVectorSource, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 from scipy.optimize import brentq
 
 from drake_teleop import models
@@ -424,3 +436,65 @@ def test_grasp_pose_fits_hand_around_handle():
     np.testing.assert_allclose(X_pre.translation() - X_WE.translation(), 0.1 * axis_W, atol=1e-12)
     with pytest.raises(ValueError, match="standoff"):
         valve_pregrasp_pose(X_WV, params, -0.1)
+
+
+def _pinch_and_turn(finger_force: float) -> tuple[float, float, np.ndarray]:
+    """Panda hand on a coaxial test wrist at the grasp pose; squeeze, turn the wrist 90 deg.
+
+    Returns the wrist angle, the valve angle and the finger positions at the end.
+    """
+    params = ValveParams()
+    X_WV = RigidTransform(RollPitchYaw(0.0, -np.pi / 2, 0.4), [0.6, 0.0, 0.4])
+    X_WH = valve_grasp_pose(X_WV, params).multiply(X_HAND_TCP.inverse())
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.001), builder)
+    parser = Parser(plant)
+    add_model_package(parser)
+    (hand,) = parser.AddModels(url=PANDA_HAND_URL)
+    rig = plant.AddModelInstance("rig")
+    wrist = plant.AddRigidBody(
+        "wrist", rig, SpatialInertia.SolidCylinderWithMass(1.0, 0.04, 0.05, [0, 0, 1])
+    )
+    # The wrist turns about the tool z axis, which is the valve axis at the grasp.
+    base = plant.AddFrame(FixedOffsetFrame("rig_base", plant.world_frame(), X_WH))
+    wrist_joint = plant.AddJoint(RevoluteJoint("rig_joint", base, wrist.body_frame(), [0, 0, 1]))
+    plant.AddJointActuator("rig_motor", wrist_joint).set_controller_gains(
+        PdControllerGains(p=100.0, d=5.0)
+    )
+    plant.WeldFrames(wrist.body_frame(), plant.GetFrameByName("panda_hand", hand))
+    valve = add_valve(plant, name="valve", X_WV=X_WV, params=params)
+    plant.Finalize()
+    add_valve_friction(builder, plant, valve)
+    turn = PiecewisePolynomial.CubicShapePreserving(
+        [0.0, 0.3, 1.3, 1.8], np.array([[0.0, 0.0, np.pi / 2, np.pi / 2]]), True
+    )
+    wrist_reference = builder.AddSystem(TrajectorySource(turn, output_derivative_order=1))
+    builder.Connect(wrist_reference.get_output_port(), plant.get_desired_state_input_port(rig))
+    for instance, u in ((hand, [-finger_force] * 2), (rig, [0.0])):
+        source = builder.AddSystem(ConstantVectorSource(u))
+        builder.Connect(source.get_output_port(), plant.get_actuation_input_port(instance))
+    simulator = Simulator(builder.Build())
+    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    plant.SetPositions(plant_context, hand, [0.02, 0.02])
+    simulator.AdvanceTo(1.8)
+    return (
+        wrist_joint.get_angle(plant_context),
+        valve.joint.get_angle(plant_context),
+        plant.GetPositions(plant_context, hand),
+    )
+
+
+def test_hand_pinches_and_turns_the_valve_by_contact():
+    wrist, valve, fingers = _pinch_and_turn(20.0)
+    # The tool z axis is opposite to the valve axis, so the angles have opposite signs.
+    assert wrist == pytest.approx(np.pi / 2, abs=0.01)
+    assert -valve > np.deg2rad(85.0)
+    assert abs(wrist + valve) < np.deg2rad(2.0)  # little slip in the grasp
+    half = 0.5 * ValveParams().handle_thickness
+    np.testing.assert_allclose(fingers, half, atol=5e-4)  # pads on the bar, barely sunk in
+    # Fingers held open instead: they only push the bar once they sweep onto its sides, so
+    # the valve lags far behind the wrist.
+    wrist, valve, fingers = _pinch_and_turn(-20.0)
+    assert wrist == pytest.approx(np.pi / 2, abs=0.01)
+    assert wrist + valve > np.deg2rad(30.0)
+    np.testing.assert_allclose(fingers, PANDA_FINGER_MAX, atol=1e-4)
