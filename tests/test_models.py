@@ -114,6 +114,12 @@ def test_package_uris_resolve_locally():
         add_model_package("models/")
 
 
+def test_models_dir_missing_is_a_clear_error(monkeypatch, tmp_path):
+    monkeypatch.setattr(models, "__file__", str(tmp_path / "drake_teleop" / "models.py"))
+    with pytest.raises(FileNotFoundError, match="model folder not found"):
+        models.models_dir()
+
+
 def test_models_parse_strictly_without_warnings(caplog):
     plant = MultibodyPlant(0.001)
     scene_graph = SceneGraph()  # must outlive the parser
@@ -438,7 +444,9 @@ def test_grasp_pose_fits_hand_around_handle():
         valve_pregrasp_pose(X_WV, params, -0.1)
 
 
-def _pinch_and_turn(finger_force: float) -> tuple[float, float, np.ndarray]:
+def _pinch_and_turn(
+    finger_force: float, contact_model: str = "hydroelastic_with_fallback"
+) -> tuple[float, float, np.ndarray]:
     """Panda hand on a coaxial test wrist at the grasp pose; squeeze, turn the wrist 90 deg.
 
     Returns the wrist angle, the valve angle and the finger positions at the end.
@@ -447,7 +455,8 @@ def _pinch_and_turn(finger_force: float) -> tuple[float, float, np.ndarray]:
     X_WV = RigidTransform(RollPitchYaw(0.0, -np.pi / 2, 0.4), [0.6, 0.0, 0.4])
     X_WH = valve_grasp_pose(X_WV, params).multiply(X_HAND_TCP.inverse())
     builder = DiagramBuilder()
-    plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=0.001), builder)
+    config = MultibodyPlantConfig(time_step=0.001, contact_model=contact_model)
+    plant, _ = AddMultibodyPlant(config, builder)
     parser = Parser(plant)
     add_model_package(parser)
     (hand,) = parser.AddModels(url=PANDA_HAND_URL)
@@ -484,8 +493,9 @@ def _pinch_and_turn(finger_force: float) -> tuple[float, float, np.ndarray]:
     )
 
 
-def test_hand_pinches_and_turns_the_valve_by_contact():
-    wrist, valve, fingers = _pinch_and_turn(20.0)
+@pytest.mark.parametrize("contact_model", ["hydroelastic_with_fallback", "point"])
+def test_hand_pinches_and_turns_the_valve_by_contact(contact_model):
+    wrist, valve, fingers = _pinch_and_turn(20.0, contact_model)
     # The tool z axis is opposite to the valve axis, so the angles have opposite signs.
     assert wrist == pytest.approx(np.pi / 2, abs=0.01)
     assert -valve > np.deg2rad(85.0)
@@ -494,7 +504,7 @@ def test_hand_pinches_and_turns_the_valve_by_contact():
     np.testing.assert_allclose(fingers, half, atol=5e-4)  # pads on the bar, barely sunk in
     # Fingers held open instead: they only push the bar once they sweep onto its sides, so
     # the valve lags far behind the wrist.
-    wrist, valve, fingers = _pinch_and_turn(-20.0)
+    wrist, valve, fingers = _pinch_and_turn(-20.0, contact_model)
     assert wrist == pytest.approx(np.pi / 2, abs=0.01)
     assert wrist + valve > np.deg2rad(30.0)
     np.testing.assert_allclose(fingers, PANDA_FINGER_MAX, atol=1e-4)
