@@ -7,6 +7,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ExternallyAppli
 from pydrake.multibody.tree import SpatialInertia, UnitInertia
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_teleop.mappings import DirectMapping, Poses
 from drake_teleop.mappings import quaternion as quat
@@ -252,3 +253,112 @@ def test_scripted_operator_rejects_bad_script():
         ScriptedOperator(plant, frame, [], params=OperatorParams(max_force=float("nan")))
     with pytest.raises(TypeError, match="Waypoint"):
         ScriptedOperator(plant, frame, [RigidTransform()])
+
+
+def test_impedance_controller_reaches_fixed_pose_within_limits():
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.systems.primitives import LogVectorOutput
+
+    from drake_teleop.models import PANDA_TAU_MAX, add_panda
+    from drake_teleop.systems import CartesianImpedanceController, ImpedanceGains
+
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlant(
+        MultibodyPlantConfig(time_step=1e-3, discrete_contact_approximation="sap"), builder
+    )
+    panda = add_panda(plant, name_prefix="test")
+    plant.Finalize()
+    # The paper's remote gains, with the joint friction our model lacks (see the class doc).
+    ctrl = builder.AddSystem(
+        CartesianImpedanceController(
+            plant, panda.arm, panda.end_effector_frame, gains=ImpedanceGains(), joint_damping=1.0
+        )
+    )
+    builder.Connect(plant.get_state_output_port(panda.arm), ctrl.GetInputPort("arm_state"))
+    builder.Connect(ctrl.GetOutputPort("actuation"), plant.get_actuation_input_port(panda.arm))
+    grip = builder.AddSystem(GripperController())
+    builder.Connect(plant.get_state_output_port(panda.hand), grip.GetInputPort("hand_state"))
+    builder.Connect(grip.GetOutputPort("actuation"), plant.get_actuation_input_port(panda.hand))
+    builder.Connect(
+        builder.AddSystem(ConstantVectorSource([0.08])).get_output_port(),
+        grip.GetInputPort("width_command"),
+    )
+    X0 = panda.end_effector_frame.CalcPoseInWorld(plant.CreateDefaultContext())
+    Xd = RigidTransform(
+        RollPitchYaw(0.1, -0.05, 0.2).ToRotationMatrix().multiply(X0.rotation()),
+        X0.translation() + [0.04, -0.05, 0.05],
+    )
+    pd = np.r_[Xd.translation(), Xd.rotation().ToQuaternion().wxyz()]
+    builder.Connect(
+        builder.AddSystem(ConstantVectorSource(pd)).get_output_port(),
+        ctrl.GetInputPort("desired_pose"),
+    )
+    builder.Connect(
+        builder.AddSystem(ConstantVectorSource(np.zeros(6))).get_output_port(),
+        ctrl.GetInputPort("desired_velocity"),
+    )
+    tau_log = LogVectorOutput(ctrl.GetOutputPort("actuation"), builder, 1e-3)
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    sim.AdvanceTo(2.0)
+    ctx = sim.get_context()
+    pose = ctrl.GetOutputPort("ee_pose").Eval(ctrl.GetMyContextFromRoot(ctx))
+    assert np.linalg.norm(pose[:3] - pd[:3]) < 2e-3
+    assert float(quat.angle(pose[3:], pd[3:])) < 0.02
+    # The measured pose output agrees with the plant's own kinematics.
+    X = panda.end_effector_frame.CalcPoseInWorld(plant.GetMyContextFromRoot(ctx))
+    np.testing.assert_allclose(pose[:3], X.translation(), atol=1e-9)
+    tau = tau_log.FindLog(ctx).data()
+    assert tau.shape[0] == 7
+    assert (np.abs(tau) <= PANDA_TAU_MAX[:, None] + 1e-9).all()
+    assert np.abs(tau).max() > 1.0  # it did work against gravity
+
+
+def test_impedance_controller_law_on_fixed_state():
+    """At rest with the reference offset by dx, the output is g-compensation + J^T K dx."""
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    from drake_teleop.models import add_panda
+    from drake_teleop.systems import CartesianImpedanceController, ImpedanceGains
+
+    plant = MultibodyPlant(1e-3)
+    panda = add_panda(plant)
+    plant.Finalize()
+    gains = ImpedanceGains(kp=100.0, kv=10.0, kpr=8.0, kvr=1.0)
+    ctrl = CartesianImpedanceController(
+        plant, panda.arm, panda.end_effector_frame, gains=gains, nullspace_stiffness=0.0
+    )
+    ctx = ctrl.CreateDefaultContext()
+    pctx = plant.CreateDefaultContext()
+    q = panda.q0 + 0.05
+    plant.SetPositions(pctx, panda.arm, q)
+    ctrl.GetInputPort("arm_state").FixValue(ctx, np.r_[q, np.zeros(7)])
+    X = panda.end_effector_frame.CalcPoseInWorld(pctx)
+    rot = quat.from_axis_angle(np.array([0.0, 0.0, 1.0]), 0.2)
+    qd = quat.multiply(rot, X.rotation().ToQuaternion().wxyz())
+    ctrl.GetInputPort("desired_pose").FixValue(ctx, np.r_[X.translation() + [0.01, 0, 0], qd])
+    ctrl.GetInputPort("desired_velocity").FixValue(ctx, np.zeros(6))
+    tau = ctrl.GetOutputPort("actuation").Eval(ctx)
+    J = plant.CalcJacobianSpatialVelocity(
+        pctx,
+        JacobianWrtVariable.kV,
+        panda.end_effector_frame,
+        np.zeros(3),
+        plant.world_frame(),
+        plant.world_frame(),
+    )[:, :7]
+    # The paper's log: half of 0.2 rad about z.
+    f = np.r_[0.0, 0.0, 8.0 * 0.1, 100.0 * 0.01, 0.0, 0.0]
+    expected = -plant.CalcGravityGeneralizedForces(pctx)[:7] + J.T @ f
+    np.testing.assert_allclose(tau, expected, atol=1e-6)
+    ee = ctrl.GetOutputPort("ee_pose").Eval(ctx)
+    np.testing.assert_allclose(ee[:3], X.translation(), atol=1e-12)
+    with pytest.raises(ValueError, match="kp"):
+        CartesianImpedanceController(
+            plant, panda.arm, panda.end_effector_frame, gains=ImpedanceGains(kp=-1.0)
+        )
+    with pytest.raises(ValueError, match="q_nominal"):
+        CartesianImpedanceController(
+            plant, panda.arm, panda.end_effector_frame, q_nominal=np.zeros(6)
+        )

@@ -74,10 +74,12 @@ class GripperController(LeafSystem):
         )
 
     def _calc_actuation(self, context, output) -> None:
-        x = self._state_in.Eval(context)
-        w = min(max(self._cmd_in.Eval(context)[0], 0.0), self._wmax)
-        f = self._kp * (0.5 * w - x[:2]) - self._kd * x[2:]
-        output.SetFromVector(np.clip(f, -self._fmax, self._fmax))
+        q1, q2, v1, v2 = self._state_in.Eval(context).tolist()
+        half = 0.5 * min(max(float(self._cmd_in.Eval(context)[0]), 0.0), self._wmax)
+        fmax = self._fmax
+        f1 = self._kp * (half - q1) - self._kd * v1
+        f2 = self._kp * (half - q2) - self._kd * v2
+        output.SetFromVector(np.array([min(max(f1, -fmax), fmax), min(max(f2, -fmax), fmax)]))
 
     def _calc_width(self, context, output) -> None:
         x = self._state_in.Eval(context)

@@ -1,6 +1,6 @@
 """The paper's Cartesian impedance controller (Section VII) as a Drake LeafSystem."""
 
-from __future__ import annotations
+# No `from __future__ import annotations`: yaml_load_typed reads real annotations.
 
 from dataclasses import dataclass
 
@@ -35,7 +35,7 @@ class ImpedanceGains:
     kpr: float = 30.0
     kvr: float = 2.0
 
-    def scaled(self, scale: float) -> ImpedanceGains:
+    def scaled(self, scale: float) -> "ImpedanceGains":
         """All four gains multiplied by ``scale`` (the paper's local-robot factor is 0.1)."""
         return ImpedanceGains(self.kp * scale, self.kv * scale, self.kpr * scale, self.kvr * scale)
 
@@ -47,7 +47,7 @@ class ImpedanceGains:
 
 
 @numba.njit(cache=True, fastmath=False)
-def _impedance_torque(J, comp, q, v, pose, V, pd, Vd, gains, q_nom, kn, dn, tau_max, out):
+def _impedance_torque(J, comp, q, v, pose, V, pd, Vd, gains, q_nom, kn, dn, dj, tau_max, out):
     """The control law on plain arrays (compiled: this runs at 1 kHz per robot).
 
     ``gains = [kp, kv, kpr, kvr]``; ``J`` is ``6 x n`` with rows ``[w; v]``; the result,
@@ -82,7 +82,7 @@ def _impedance_torque(J, comp, q, v, pose, V, pd, Vd, gains, q_nom, kn, dn, tau_
     y6 = np.linalg.solve(JJt, J @ tau0)
     tau = comp + J.T @ (f - y6) + tau0
     for j in range(n):
-        out[j] = min(max(tau[j], -tau_max[j]), tau_max[j])
+        out[j] = min(max(tau[j] - dj * v[j], -tau_max[j]), tau_max[j])
 
 
 class CartesianImpedanceController(LeafSystem):
@@ -93,7 +93,8 @@ class CartesianImpedanceController(LeafSystem):
     end effector's spatial velocity Jacobian in the world frame. A weak joint-space posture
     spring ``K_n (q_nominal - theta) - D_n dtheta``, projected into the null space of ``J``
     with ``N^T = I - J^T (J J^T)^-1 J``, keeps the redundant joint from drifting without
-    acting on the end effector.
+    acting on the end effector. An optional unprojected joint damping ``D_j`` models joint
+    friction (see ``joint_damping``).
 
     The controller owns a private context of ``plant`` (allocated once) in which it sets
     the arm's state to evaluate kinematics and dynamics; the other model instances stay at
@@ -127,6 +128,11 @@ class CartesianImpedanceController(LeafSystem):
         gains: the Cartesian gains.
         nullspace_stiffness: ``K_n`` (Nm/rad) of the posture spring.
         nullspace_damping: ``D_n`` (Nm s/rad); default ``2 sqrt(K_n)``.
+        joint_damping: viscous joint damping ``D_j`` (Nm s/rad), *not* projected:
+            ``tau -= D_j dtheta``. It stands in for the real Panda's joint friction, which
+            our model lacks; with the paper's ``K_vr = 2`` and no friction the end effector's
+            tilt mode is lightly damped (damping ratio about 0.3, period about 1.4 s).
+            0 (the default) is the paper's law exactly.
         q_nominal: posture the null-space spring pulls to; default the arm's default
             positions in ``plant``.
         torque_limits: per-joint limits (Nm); default the actuators' effort limits where
@@ -142,6 +148,7 @@ class CartesianImpedanceController(LeafSystem):
         gains: ImpedanceGains | None = None,
         nullspace_stiffness: float = 2.0,
         nullspace_damping: float | None = None,
+        joint_damping: float = 0.0,
         q_nominal=None,
         torque_limits=None,
     ):
@@ -195,6 +202,9 @@ class CartesianImpedanceController(LeafSystem):
         self._dn = (
             2.0 * np.sqrt(self._kn) if nullspace_damping is None else float(nullspace_damping)
         )
+        if joint_damping < 0 or not np.isfinite(joint_damping):
+            raise ValueError(f"joint_damping must be >= 0, got {joint_damping}")
+        self._dj = float(joint_damping)
         self._gain_vec = np.array([gains.kp, gains.kv, gains.kpr, gains.kvr])
         self._tau = np.zeros(n)
         self._zero3 = np.zeros(3)
@@ -270,6 +280,7 @@ class CartesianImpedanceController(LeafSystem):
             self._q_nom,
             self._kn,
             self._dn,
+            self._dj,
             self._tau_max,
             self._tau,
         )

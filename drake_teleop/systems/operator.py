@@ -7,11 +7,12 @@ effector has arrived within tolerance (or a timeout expires) before moving on, t
 person does when the robot lags or is held back.
 """
 
-from __future__ import annotations
+# No `from __future__ import annotations`: yaml_load_typed reads real annotations.
 
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
@@ -113,6 +114,80 @@ _NX = 14
 _MOVING, _WAITING, _HOLDING = 0.0, 1.0, 2.0
 
 
+@numba.njit(cache=True)
+def _min_jerk_target(x, goal, duration, width, t, out):
+    """Hand target ``[p (3), q (4), w (3), v (3), width]`` of the current segment at ``t``."""
+    if x[_DONE] != 0.0:
+        out[:7] = x[7:14]
+        out[7:13] = 0.0
+        out[13] = x[_W0]
+        return
+    if duration <= 0.0:
+        s, ds = 1.0, 0.0
+    else:
+        tau = min(max((t - x[_T_SEG]) / duration, 0.0), 1.0)
+        t2 = tau * tau
+        s = t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2)
+        ds = 30.0 * t2 * (1.0 - 2.0 * tau + t2) / duration
+    for k in range(3):
+        dp = goal[k] - x[7 + k]
+        out[k] = x[7 + k] + s * dp
+        out[10 + k] = ds * dp
+    # Slerp from q0 to the goal: q = exp(s r) q0 with r = log(goal * conj(q0)) (half angle).
+    r = _log_err(goal[3:7], x[10:14])
+    n = np.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+    c = np.cos(s * n)
+    sn = np.sin(s * n) / n if n > 1e-12 else s
+    e = np.array([c, sn * r[0], sn * r[1], sn * r[2]])
+    out[3:7] = _qmul(e, x[10:14])
+    for k in range(3):
+        out[7 + k] = 2.0 * ds * r[k]
+    out[13] = x[_W0] + s * (width - x[_W0])
+
+
+@numba.njit(cache=True)
+def _hand_wrench(tgt, pose, V, gains, out):
+    """Saturated spring-damper ``[torque, force]`` pulling the end effector to the target."""
+    k, d, kr, dr, fmax, mmax = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
+    r = _log_err(tgt[3:7], pose[3:7])
+    f = np.empty(3)
+    m = np.empty(3)
+    for i in range(3):
+        f[i] = k * (tgt[i] - pose[i]) + d * (tgt[10 + i] - V[3 + i])
+        m[i] = kr * 2.0 * r[i] + dr * (tgt[7 + i] - V[i])
+    nf = np.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+    if nf > fmax:
+        f *= fmax / nf
+    nm = np.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
+    if nm > mmax:
+        m *= mmax / nm
+    out[:3] = m
+    out[3:] = f
+
+
+@numba.njit(cache=True)
+def _qmul(a, b):
+    return np.array(
+        [
+            a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+            a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+            a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+            a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+        ]
+    )
+
+
+@numba.njit(cache=True)
+def _log_err(qa, qb):
+    """The paper's ``log(qa * conj(qb))`` (half the rotation angle times the axis)."""
+    e = _qmul(qa, np.array([qb[0], -qb[1], -qb[2], -qb[3]]))
+    if e[0] < 0.0:
+        e = -e
+    n = np.sqrt(e[1] * e[1] + e[2] * e[2] + e[3] * e[3])
+    sc = np.arctan2(n, e[0]) / n if n > 1e-12 else 1.0
+    return e[1:] * sc
+
+
 class ScriptedOperator(LeafSystem):
     """A spring-damper hand following a closed-loop script of :class:`Waypoint` s.
 
@@ -175,6 +250,16 @@ class ScriptedOperator(LeafSystem):
         params = OperatorParams() if params is None else params
         params.validate()
         self._params = params
+        self._gains = np.array(
+            [
+                params.stiffness,
+                params.damping,
+                params.rot_stiffness,
+                params.rot_damping,
+                params.max_force,
+                params.max_torque,
+            ]
+        )
         self._goals = np.zeros((len(script), 7))
         # duration, width, position tolerance, angle tolerance, timeout, hold
         self._wp = np.zeros((len(script), 6))
@@ -325,49 +410,20 @@ class ScriptedOperator(LeafSystem):
     # ----- continuous outputs -----
     def _calc_target(self, context, value) -> None:
         """[p_t (3), q_t (4), w_t (3), v_t (3), width (1)] at the context's time."""
-        out = value.get_mutable_value()
         x = context.get_discrete_state(self._xd).get_value()
-        p0, q0 = x[7:10], x[10:14]
-        if x[_DONE]:
-            out[:7] = x[_P0]
-            out[7:13] = 0.0
-            out[13] = x[_W0]
-            return
-        i = int(x[_IDX])
-        goal = self._goals[i]
-        duration, width = self._wp[i, 0], self._wp[i, 1]
-        if duration <= 0.0:
-            s, ds = 1.0, 0.0
-        else:
-            tau = min(max((context.get_time() - x[_T_SEG]) / duration, 0.0), 1.0)
-            t2 = tau * tau
-            s = t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2)
-            ds = 30.0 * t2 * (1.0 - 2.0 * tau + t2) / duration
-        dp = goal[:3] - p0
-        r = quat.log(quat.multiply(goal[3:], quat.conjugate(q0)))  # half angle * axis
-        out[:3] = p0 + s * dp
-        out[3:7] = quat.multiply(quat.exp(s * r), q0)
-        out[7:10] = 2.0 * ds * r
-        out[10:13] = ds * dp
-        out[13] = x[_W0] + s * (width - x[_W0])
+        i = min(int(x[_IDX]), max(self.num_waypoints - 1, 0))
+        goal = self._goals[i] if self.num_waypoints else x[_P0]
+        duration, width = (self._wp[i, 0], self._wp[i, 1]) if self.num_waypoints else (0.0, 0.0)
+        _min_jerk_target(x, goal, duration, width, context.get_time(), value.get_mutable_value())
 
     def _calc_wrench(self, context, value) -> None:
-        tgt = self._target.Eval(context)
-        pose = self._pose_in.Eval(context)
-        V = self._vel_in.Eval(context)
-        prm = self._params
-        f = prm.stiffness * (tgt[:3] - pose[:3]) + prm.damping * (tgt[10:13] - V[3:])
-        rot = 2.0 * quat.log(quat.multiply(tgt[3:7], quat.conjugate(pose[3:])))
-        m = prm.rot_stiffness * rot + prm.rot_damping * (tgt[7:10] - V[:3])
-        nf = np.sqrt(f @ f)
-        if nf > prm.max_force:
-            f *= prm.max_force / nf
-        nm = np.sqrt(m @ m)
-        if nm > prm.max_torque:
-            m *= prm.max_torque / nm
-        out = value.get_mutable_value()
-        out[:3] = m
-        out[3:] = f
+        _hand_wrench(
+            self._target.Eval(context),
+            self._pose_in.Eval(context),
+            self._vel_in.Eval(context),
+            self._gains,
+            value.get_mutable_value(),
+        )
 
     def _calc_applied_force(self, context, output) -> None:
         w = self._wrench.Eval(context)
