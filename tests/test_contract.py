@@ -268,24 +268,3 @@ def test_save_load_round_trip(kind, scene, tmp_path):
     ]:
         for x, y in zip(a, b, strict=True):
             np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
-
-
-def test_iterative_is_identity_far_from_the_objects():
-    local, _, m = fitted("iterative", "toy-10")
-    far = np.array([[5.0, 5.0], [-4.0, 0.5], [0.5, -6.0]])
-    q = quat.from_yaw(np.array([0.3, -1.0, 2.0]))
-    p2, q2 = m.forward(far, q)
-    np.testing.assert_allclose(p2, far, atol=1e-12)
-    np.testing.assert_allclose(quat.angle(q2, q), 0.0, atol=1e-7)
-    np.testing.assert_allclose(m.jacobian(far), np.broadcast_to(np.eye(2), (3, 2, 2)), atol=1e-12)
-
-
-def test_iterative_layers_respect_diffeomorphism_bound():
-    for scene in SCENES:
-        _, _, m = fitted("iterative", scene)
-        a = m._arrays()
-        vn = np.linalg.norm(a["v1"], axis=1)
-        has = vn > 0
-        mu = m._config()["mu"]
-        assert np.all(a["rho1"][has] * vn[has] < mu * np.sqrt(np.e / 2) * (1 + 1e-12))
-        assert m.fit_report.kernels == m.num_kernels

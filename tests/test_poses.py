@@ -151,6 +151,7 @@ def test_fit_accepts_repeated_point_with_same_target():
         ({"mu": "fast"}, "mu"),
         ({"max_kernels": 0}, "max_kernels"),
         ({"max_kernels": 2.5}, "max_kernels"),
+        ({"patience": 0}, "patience"),
     ],
 )
 def test_iterative_fit_rejects_bad_settings(kwargs, name):
@@ -163,8 +164,33 @@ def test_iterative_fit_warns_at_kernel_cap():
     with pytest.warns(UserWarning, match=r"max_kernels=2 .*position error"):
         m = IterativeMapping.fit(local, remote, max_kernels=2)
     r = m.fit_report
-    assert not r.converged and r.kernels == 2 and m.num_kernels == 2
+    assert not r.converged and r.iterations == 2 and r.extra["stopped"] == "max_kernels"
+    assert r.kernels == m.num_kernels <= 2
     assert r.position_error_m > 1e-3 or r.orientation_error_rad > 0.025
+
+
+def unfittable_scene():
+    """Dense points with unrelated 5 cm displacements: the bound on rho1 keeps every
+    translation kernel wider than the point spacing, so greedy steps only add error."""
+    rng = np.random.default_rng(0)
+    p = rng.uniform(0, 1, (200, 2))
+    return Poses(p), Poses(p + rng.normal(scale=0.05, size=p.shape))
+
+
+def test_iterative_fit_gives_up_without_progress_and_keeps_the_best():
+    local, remote = unfittable_scene()
+    start = np.linalg.norm(local.positions - remote.positions, axis=1).mean()
+    with pytest.warns(UserWarning, match=r"no progress for patience=50 layers.*position error"):
+        m = IterativeMapping.fit(local, remote, patience=50)
+    r = m.fit_report
+    assert not r.converged and r.extra["stopped"] == "no progress"
+    assert 50 <= r.iterations < 1000 and r.kernels < r.iterations
+    # Cut back to the best state, never worse than doing nothing.
+    assert r.position_error_m <= start
+    with pytest.warns(UserWarning, match="max_kernels=300"):
+        longer = IterativeMapping.fit(local, remote, patience=None, max_kernels=300)
+    assert longer.fit_report.iterations == 300
+    assert longer.fit_report.position_error_m == pytest.approx(r.position_error_m)
 
 
 # ----------------------------------------------------------------------------- evaluation

@@ -544,7 +544,22 @@ def errors(Zx, Zq, Bx, Bq):
 
 @njit(cache=True)
 def fit_layers(
-    Zx, Zq, Bx, Bq, L, start, stop, mu, beta1, beta2, tol_p, tol_q, log_rho2_lo, log_rho2_hi, stats
+    Zx,
+    Zq,
+    Bx,
+    Bq,
+    L,
+    start,
+    stop,
+    mu,
+    beta1,
+    beta2,
+    tol_p,
+    tol_q,
+    log_rho2_lo,
+    log_rho2_hi,
+    patience,
+    stats,
 ):
     """Algorithm 1 of the paper, iterations ``start .. stop - 1``, updating ``Z`` in place.
 
@@ -554,8 +569,15 @@ def fit_layers(
     other kind: rotations do not move positions and translations after the last rotation
     do not change ``g`` at the fitted points.
 
-    ``stats`` (3,) receives the mean position error, mean rotation angle, and the number
-    of objective evaluations.
+    Greedy steps can make the errors grow where the data defeat the method (points closer
+    than the kernel width that the bound on rho1 allows, with unrelated targets). The
+    state's score ``max(mean_p / tol_p, mean_q / tol_q)`` is tracked: ``stats[3]`` holds the
+    best score so far and ``stats[4]`` its layer count (carried across calls; start with
+    ``inf, -1``). With ``patience > 0`` the loop stops once ``patience`` layers passed
+    without a better score, setting ``stats[5] = 1``.
+
+    ``stats`` (6,) also receives the mean position error, mean rotation angle (``[0]``,
+    ``[1]``) and the number of objective evaluations (``[2]``).
     """
     N, D = Zx.shape
     cv, cr1, cc2, cr, crn, cr2 = D, 2 * D, 2 * D + 1, 3 * D + 1, 3 * D + 4, 3 * D + 5
@@ -571,6 +593,13 @@ def fit_layers(
         mean_p = ep.mean()
         mean_q = eq.mean()
         if mean_p <= tol_p and mean_q <= tol_q:
+            break
+        score = max(mean_p / tol_p, mean_q / tol_q)
+        if score < stats[3]:
+            stats[3] = score
+            stats[4] = j
+        elif patience > 0 and j - stats[4] >= patience:
+            stats[5] = 1.0
             break
         for col in range(L.shape[1]):
             L[j, col] = 0.0
@@ -659,4 +688,8 @@ def fit_layers(
     stats[0] = ep.mean()
     stats[1] = eq.mean()
     stats[2] = evals
+    score = max(stats[0] / tol_p, stats[1] / tol_q)
+    if score < stats[3]:
+        stats[3] = score
+        stats[4] = j
     return j

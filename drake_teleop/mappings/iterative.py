@@ -16,6 +16,8 @@ from drake_teleop.mappings.poses import MappingInputError, Poses, check_fit_data
 
 #: Default cap on the number of layers (one translation and/or one rotation each).
 DEFAULT_MAX_KERNELS = 20000
+#: Default number of layers without a better score after which a fit gives up.
+DEFAULT_PATIENCE = 1000
 
 # rho_2 is searched over log(rho_2) in [log(RHO2_LO_FACTOR / L), log(RHO2_HI_FACTOR / d)],
 # L the diagonal of the fitted local points' bounding box, d their smallest non-zero distance.
@@ -38,6 +40,12 @@ def _check_param(name: str, value, lo: float, hi: float, *, lo_open=True, hi_ope
             f"; got {value!r}"
         )
     return x
+
+
+def _check_count(name: str, value) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise MappingInputError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
 
 
 def _rho2_interval(p: np.ndarray) -> tuple[float, float]:
@@ -170,6 +178,7 @@ class IterativeMapping(Mapping):
         position_tolerance: float = 1e-3,
         orientation_tolerance: float = 0.025,
         max_kernels: int = DEFAULT_MAX_KERNELS,
+        patience: int | None = DEFAULT_PATIENCE,
         progress: bool = False,
     ) -> IterativeMapping:
         """Algorithm 1 of the paper: add layers until both mean errors meet their tolerance.
@@ -181,9 +190,17 @@ class IterativeMapping(Mapping):
         bounded scalar (Brent) minimisation of the mean error: ``rho1`` on
         ``(0, mu * rho_max(v1))`` and ``rho2`` over ``log rho2`` in
         ``[log(0.01 / L), log(3 / d)]`` (``L``: bounding-box diagonal of the local points,
-        ``d``: their smallest non-zero distance), i.e. from a kernel flat over the whole data to one
-        that reaches the nearest other point with weight ``e^-9``. Once one error is within
-        its tolerance, that kind of kernel is no longer added.
+        ``d``: their smallest non-zero distance), i.e. from a kernel flat over the whole
+        data to one that reaches the nearest other point with weight ``e^-9``. Once one
+        error is within its tolerance, that kind of kernel is no longer added.
+
+        The greedy steps need not lower the errors: where points closer than the kernel
+        width allowed by the bound on ``rho1`` need unrelated displacements, the method
+        cannot fit them and the errors grow. If the fit stops without converging (at
+        ``max_kernels``, or after ``patience`` layers without a better score
+        ``max(mean_p / position_tolerance, mean_q / orientation_tolerance)``), the mapping
+        is cut back to the layer count with the best score, which may be zero layers (the
+        identity).
 
         Args:
             local, remote: corresponding poses (``x_i, q_i`` and ``x'_i, q'_i``).
@@ -192,13 +209,17 @@ class IterativeMapping(Mapping):
             position_tolerance: mean position error to reach, metres.
             orientation_tolerance: mean full rotation angle error to reach, radians.
             max_kernels: cap on the number of layers.
+            patience: stop after this many layers without a better score; ``None``
+                never stops early.
             progress: show a tqdm progress bar.
 
         Returns:
-            The fitted mapping; ``fit_report.kernels`` is the number of layers.
+            The fitted mapping; ``fit_report.kernels`` is its number of layers, and
+            ``fit_report.iterations`` the number of layers tried.
 
         Warns:
-            UserWarning: the cap was reached before both tolerances (``converged=False``).
+            UserWarning: the fit stopped before reaching both tolerances
+            (``converged=False``); the message gives the errors achieved.
         """
         check_fit_data(local, remote)
         mu = _check_param("mu", mu, 0.0, 1.0, hi_open=True)
@@ -206,13 +227,8 @@ class IterativeMapping(Mapping):
         beta2 = _check_param("beta_orientation", beta_orientation, 0.0, 1.0)
         tol_p = _check_param("position_tolerance", position_tolerance, 0.0, math.inf)
         tol_q = _check_param("orientation_tolerance", orientation_tolerance, 0.0, math.inf)
-        if (
-            isinstance(max_kernels, bool)
-            or not isinstance(max_kernels, int | np.integer)
-            or max_kernels < 1
-        ):
-            raise MappingInputError(f"max_kernels must be a positive integer, got {max_kernels!r}")
-        max_kernels = int(max_kernels)
+        max_kernels = _check_count("max_kernels", max_kernels)
+        patience = 0 if patience is None else _check_count("patience", patience)
         t0 = time.perf_counter()
         D = local.dim
         Zx = np.array(local.positions, dtype=np.float64, order="C")
@@ -222,7 +238,7 @@ class IterativeMapping(Mapping):
         rho2_lo, rho2_hi = _rho2_interval(Zx)
         # Grown in chunks so that a generous cap costs no memory up front.
         L = np.zeros((min(max_kernels, 1024), kern.layer_columns(D)))
-        stats = np.zeros(3)
+        stats = np.array([0.0, 0.0, 0.0, np.inf, -1.0, 0.0])
         bar = None
         if progress:
             from tqdm import tqdm
@@ -252,6 +268,7 @@ class IterativeMapping(Mapping):
                     tol_q,
                     math.log(rho2_lo),
                     math.log(rho2_hi),
+                    patience,
                     stats,
                 )
             )
@@ -265,6 +282,10 @@ class IterativeMapping(Mapping):
                 break
         if bar is not None:
             bar.close()
+        tried = K
+        converged = bool(stats[0] <= tol_p and stats[1] <= tol_q)
+        if not converged:
+            K = int(stats[4])
         L = L[:K]
         train_time = time.perf_counter() - t0
         c1, v1 = L[:, :D], L[:, D : 2 * D]
@@ -278,30 +299,40 @@ class IterativeMapping(Mapping):
             "position_tolerance": tol_p,
             "orientation_tolerance": tol_q,
             "max_kernels": max_kernels,
+            "patience": patience or None,
             "rho2_interval": [rho2_lo, rho2_hi],
         }
         m = cls(c1, v1, rho1, c2, r2, rho2, config=config)
         ep, eq = mapping_errors(m, local, remote)
         converged = bool(ep.mean() <= tol_p and eq.mean() <= tol_q)
+        stagnated = bool(stats[5])
         m._fit_report = FitReport(
             position_error_m=float(ep.mean()),
             orientation_error_rad=float(eq.mean()),
             train_time_s=train_time,
             converged=converged,
             kernels=K,
-            iterations=K,
+            iterations=tried,
             max_position_error_m=float(ep.max()),
             max_orientation_error_rad=float(eq.max()),
             extra={
                 "translations": int(np.count_nonzero(rho1)),
                 "rotations": int(np.count_nonzero(rho2)),
                 "objective_evaluations": evals,
+                "stopped": "converged"
+                if converged
+                else ("no progress" if stagnated else "max_kernels"),
             },
         )
         if not converged:
+            why = (
+                f"made no progress for patience={patience} layers"
+                if stagnated
+                else f"reached max_kernels={max_kernels}"
+            )
             warnings.warn(
-                f"IterativeMapping.fit stopped at max_kernels={max_kernels} before reaching "
-                f"the tolerances: mean position error {ep.mean():.3g} m (tolerance "
+                f"IterativeMapping.fit {why} before reaching the tolerances; kept the best "
+                f"{K} of {tried} layers: mean position error {ep.mean():.3g} m (tolerance "
                 f"{tol_p:g}), mean rotation angle error {eq.mean():.3g} rad (tolerance "
                 f"{tol_q:g})",
                 stacklevel=2,

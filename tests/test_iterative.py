@@ -1,0 +1,116 @@
+"""IterativeMapping specifics: the layer formulas, the fit's bounds and stopping rules."""
+
+import numpy as np
+import pytest
+from test_contract import fitted
+
+from drake_teleop.mappings import IterativeMapping, Poses
+from drake_teleop.mappings import quaternion as quat
+from drake_teleop.scenarios.toy2d import toy_poses
+
+
+def two_layer_mapping():
+    """Layer 1: rotation about z by 0.8 rad at (0.2, 0) then translation; layer 2: a
+    translation only, centred where layer 1 moves things."""
+    c1 = np.array([[0.0, 0.0], [0.3, 0.1]])
+    v1 = np.array([[0.2, 0.1], [-0.1, 0.05]])
+    rho1 = np.array([2.0, 3.0])
+    c2 = np.array([[0.2, 0.0], [0.0, 0.0]])
+    r2 = np.array([[0.0, 0.0, 0.4], [0.0, 0.0, 0.0]])
+    rho2 = np.array([1.5, 0.0])
+    return IterativeMapping(c1, v1, rho1, c2, r2, rho2)
+
+
+def test_layers_compose_as_the_paper_writes():
+    m = two_layer_mapping()
+    x = np.array([0.25, -0.1])
+    q = quat.from_yaw(0.3)
+    # By hand: z1 = x + k1(x) v1_1, z2 = z1 + k2(z1) v1_2; g = v2 ** k(x), v2 = exp(r2).
+    z1 = x + np.exp(-4.0 * np.sum(x**2)) * np.array([0.2, 0.1])
+    z2 = z1 + np.exp(-9.0 * np.sum((z1 - [0.3, 0.1]) ** 2)) * np.array([-0.1, 0.05])
+    k = np.exp(-2.25 * np.sum((x - [0.2, 0.0]) ** 2))
+    g = quat.from_yaw(0.8 * k)
+    p2, q2 = m.forward(x, q)
+    np.testing.assert_allclose(p2, z2, atol=1e-15)
+    np.testing.assert_allclose(quat.to_yaw(q2), 0.3 + 0.8 * k, atol=1e-14)
+    np.testing.assert_allclose(quat.angle(q2, quat.multiply(g, q)), 0.0, atol=1e-7)
+
+
+def test_rotation_kernel_sees_position_before_its_translation():
+    # A rotation centred where the translation of the same layer moves the point: the
+    # kernel must use z_{j-1}, the position before that translation.
+    m = IterativeMapping(
+        c1=[[0.0, 0.0]],
+        v1=[[0.3, 0.0]],
+        rho1=[1.0],
+        c2=[[0.0, 0.0]],
+        r2=[[0, 0, 0.5]],
+        rho2=[5.0],
+    )
+    _, q2 = m.forward(np.zeros(2), quat.IDENTITY)
+    np.testing.assert_allclose(quat.to_yaw(q2), 1.0, atol=1e-14)  # k = 1 at z_0 = c2
+
+
+def test_constructor_rejects_layers_that_are_not_diffeomorphisms():
+    with pytest.raises(ValueError, match="diffeomorphism bound"):
+        IterativeMapping([[0.0, 0.0]], [[1.0, 0.0]], [1.2], [[0.0, 0.0]], [[0, 0, 0]], [0.0])
+
+
+def test_fit_moves_orientation_toward_the_target():
+    # One pair only differs in orientation: the first rotation must turn toward it by
+    # beta_orientation of the way (the paper's printed direction turns away).
+    local = Poses(np.array([[0.0, 0.0], [1.0, 0.0]]), quat.from_yaw(np.zeros(2)))
+    remote = Poses(np.array([[0.0, 0.0], [1.0, 0.0]]), quat.from_yaw(np.array([0.6, 0.0])))
+    with pytest.warns(UserWarning, match="max_kernels=1"):
+        m = IterativeMapping.fit(local, remote, max_kernels=1, patience=None)
+    r2 = m._arrays()["r2"][0]
+    np.testing.assert_allclose(r2, [0.0, 0.0, 0.9 * 0.3], atol=1e-15)
+
+
+def test_far_from_the_objects_the_mapping_is_the_identity():
+    _, _, m = fitted("iterative", "toy-10")
+    far = np.array([[5.0, 5.0], [-4.0, 0.5], [0.5, -6.0]])
+    q = quat.from_yaw(np.array([0.3, -1.0, 2.0]))
+    p2, q2 = m.forward(far, q)
+    np.testing.assert_allclose(p2, far, atol=1e-12)
+    np.testing.assert_allclose(quat.angle(q2, q), 0.0, atol=1e-7)
+    np.testing.assert_allclose(m.jacobian(far), np.broadcast_to(np.eye(2), (3, 2, 2)), atol=1e-12)
+    np.testing.assert_allclose(m.backward(p2, q2)[0], far, atol=1e-12)
+
+
+@pytest.mark.parametrize("scene", ["toy-1", "toy-10", "2d-a", "3d-b"])
+def test_fitted_layers_respect_the_bounds(scene):
+    _, _, m = fitted("iterative", scene)
+    a, cfg = m._arrays(), m._config()
+    vn = np.linalg.norm(a["v1"], axis=1)
+    has = vn > 0
+    assert np.all(a["rho1"][has] * vn[has] < cfg["mu"] * np.sqrt(np.e / 2) * (1 + 1e-12))
+    lo, hi = cfg["rho2_interval"]
+    rho2 = a["rho2"][a["rho2"] > 0]
+    assert np.all((rho2 >= lo * (1 - 1e-12)) & (rho2 <= hi * (1 + 1e-12)))
+    assert m.fit_report.kernels == m.num_kernels == m.fit_report.iterations
+
+
+def test_toy_scene_converges_with_paper_settings():
+    for ns in (1, 10, 100):
+        local, remote, _ = toy_poses(ns)
+        r = IterativeMapping.fit(local, remote).fit_report
+        assert r.converged and r.position_error_m <= 1e-3 and r.orientation_error_rad <= 0.025
+        assert r.extra["stopped"] == "converged"
+
+
+def test_progress_bar_gives_the_same_fit(capsys):
+    # 600 layers: the progress bar's 256-layer chunks and the default 1024-layer chunk
+    # must continue the same state.
+    rng = np.random.default_rng(1)
+    p = rng.uniform(0, 1, (80, 2))
+    local, remote = Poses(p), Poses(p + rng.normal(scale=0.02, size=p.shape))
+    kw = {"patience": None, "max_kernels": 600}
+    with pytest.warns(UserWarning, match="max_kernels=600"):
+        a = IterativeMapping.fit(local, remote, progress=True, **kw)
+    with pytest.warns(UserWarning, match="max_kernels=600"):
+        b = IterativeMapping.fit(local, remote, **kw)
+    assert "iterative fit" in capsys.readouterr().err
+    assert a.fit_report.iterations == 600 and a.num_kernels > 0
+    for name, arr in a._arrays().items():
+        np.testing.assert_array_equal(arr, b._arrays()[name], err_msg=name)
