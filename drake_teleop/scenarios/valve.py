@@ -194,6 +194,16 @@ def check_scene(scene: ValveSceneConfig) -> None:
             _check_pose(v, f"{side}.valves[{i}]")
             if not np.isfinite(v.handle_deg):
                 raise SceneError(f"{side}.valves[{i}].handle_deg must be finite")
+        origins = np.array([X.translation() for X in valve_transforms(scene, side)])
+        gap = scene.valve.handle_length + 0.03
+        for i in range(len(origins)):
+            for j in range(i):
+                d = np.linalg.norm(origins[i] - origins[j])
+                if d < gap:
+                    raise SceneError(
+                        f"{side} valves {j} and {i} are {d:.3f} m apart; their handles "
+                        f"({scene.valve.handle_length} m long) need at least {gap:.3f} m"
+                    )
         X_WB = to_transform(sc.base)
         for i, X_WG in enumerate(grasp_transforms(scene, side)):
             p_BG = X_WB.inverse().multiply(X_WG).translation()

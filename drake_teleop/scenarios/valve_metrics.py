@@ -36,7 +36,7 @@ SUMMARY_KEYS = (
 )
 
 
-def trial_metrics(a: dict, *, t_end: float | None = None) -> dict:
+def trial_metrics(a: dict, *, t_end: float | None = None, valves: list[int] | None = None) -> dict:
     """Metrics of one trial from its arrays.
 
     Args:
@@ -46,6 +46,7 @@ def trial_metrics(a: dict, *, t_end: float | None = None) -> dict:
             over joints of ``|tau| / limit`` for both robots.
         t_end: the task's end (the script finished); the force statistics cover
             ``[0, t_end]``. Default: the whole log.
+        valves: the valves the task turned (default all); success counts only these.
 
     Returns:
         Plain floats and lists (JSON-ready). Angles of removed local valves are ``None``.
@@ -58,6 +59,7 @@ def trial_metrics(a: dict, *, t_end: float | None = None) -> dict:
     speed = np.linalg.norm(np.asarray(a["v_remote"])[m], axis=1)
     remote = np.rad2deg(np.asarray(a["remote_angles"])[-1])
     local = np.rad2deg(np.asarray(a["local_angles"])[-1])
+    valves = list(range(len(remote))) if valves is None else list(valves)
     return {
         "duration_s": t_end,
         "force_mean_n": float(f.mean()),
@@ -65,7 +67,8 @@ def trial_metrics(a: dict, *, t_end: float | None = None) -> dict:
         "force_max_n": float(f.max()),
         "remote_valve_angles_deg": [float(x) for x in remote],
         "local_valve_angles_deg": [None if not np.isfinite(x) else float(x) for x in local],
-        "all_remote_turned": bool((remote >= SUCCESS_ANGLE_DEG).all()),
+        "task_valves": valves,
+        "all_remote_turned": bool((remote[valves] >= SUCCESS_ANGLE_DEG).all()),
         "tracking_error_m": float(err.mean()),
         "tracking_error_max_m": float(err.max()),
         "peak_remote_speed_mps": float(speed.max()),

@@ -1,0 +1,540 @@
+"""Running the valve experiment: the bilateral diagram with valves, trials, outputs.
+
+:func:`run_trial` builds the bilateral teleoperation diagram
+(:func:`drake_teleop.scenarios.bilateral.MakeBilateralTeleopDiagram`) with a
+:class:`ValveExtension` that puts each side's block and valves (with their friction) into
+its plant, drives the local robot with the scripted operator's closed-loop valve-turning
+plan, simulates until the operator is done, and returns the trial's metrics and arrays.
+:func:`run_experiment` runs methods x trials and writes ``summary.json``, the logs
+(``.npz``) and the figures.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from drake_teleop.scenarios import valve as V
+from drake_teleop.scenarios.bilateral import SceneExtension
+from drake_teleop.scenarios.valve_metrics import (
+    PAPER_TABLE_II,
+    format_table,
+    summarize,
+    trial_metrics,
+)
+
+__all__ = [
+    "ValveExtension",
+    "format_table",
+    "make_config",
+    "remote_start_configuration",
+    "run_experiment",
+    "run_trial",
+    "trial_arrays",
+]
+
+#: Gripper PD: stiff enough to pinch the bar with ~12 N per finger (kp * half the bar).
+GRIPPER_KP = 1000.0
+GRIPPER_KD = 10.0
+
+#: Colour of the blocks the valves stand on.
+BLOCK_RGBA = np.array([0.55, 0.45, 0.35, 1.0])
+
+
+class ValveExtension(SceneExtension):
+    """Adds a side's block and valves to its plant, and their friction and angle loggers.
+
+    With ``local_valves=False`` (the direct baseline) the local side gets neither block
+    nor valves, as the paper removed them.
+
+    Attributes:
+        valves: ``{"local": [ValveHandles], "remote": [...]}``.
+        frictions: the ``ValveFriction`` systems per side.
+    """
+
+    def __init__(
+        self,
+        scene: V.ValveSceneConfig,
+        *,
+        local_valves: bool = True,
+        friction_scale: float = 1.0,
+        log_period: float = 0.01,
+    ):
+        if not np.isfinite(friction_scale) or friction_scale < 0:
+            raise ValueError(f"friction_scale must be >= 0, got {friction_scale}")
+        self.scene = scene
+        self.local_valves = local_valves
+        self.params = dataclasses.replace(
+            scene.valve, friction_torque=scene.valve.friction_torque * friction_scale
+        )
+        self.log_period = log_period
+        self.valves: dict[str, list] = {"local": [], "remote": []}
+        self.frictions: dict[str, list] = {"local": [], "remote": []}
+
+    def has_valves(self, side: str) -> bool:
+        return side == "remote" or self.local_valves
+
+    def add_to_plant(self, side, plant, side_config) -> None:
+        from pydrake.geometry import Box, CollisionFilterDeclaration, GeometrySet
+        from pydrake.multibody.parsing import Parser
+        from pydrake.multibody.plant import CoulombFriction
+
+        from drake_teleop.models import add_valve
+
+        if not self.has_valves(side):
+            return
+        sc = getattr(self.scene, side)
+        X_WK = V.to_transform(sc.block)
+        shape = Box(*sc.block_size)
+        block_id = plant.RegisterCollisionGeometry(
+            plant.world_body(), X_WK, shape, "valve_block", CoulombFriction(0.8, 0.6)
+        )
+        plant.RegisterVisualGeometry(plant.world_body(), X_WK, shape, "valve_block", BLOCK_RGBA)
+        parser = Parser(plant)
+        for i, X_WV in enumerate(V.valve_transforms(self.scene, side)):
+            self.valves[side].append(
+                add_valve(plant, parser, name=f"{side}_valve{i}", X_WV=X_WV, params=self.params)
+            )
+        # A tilted valve's hub dips into the block it stands on; in reality the stem goes
+        # through a hole, so the moving parts must not touch the block.
+        handles = plant.CollectRegisteredGeometries(
+            [plant.GetBodyByName("valve_handle", v.instance) for v in self.valves[side]]
+        )
+        parser.scene_graph().collision_filter_manager().Apply(
+            CollisionFilterDeclaration().ExcludeBetween(GeometrySet(block_id), handles)
+        )
+
+    def connect(self, side, builder, plant, loggers) -> None:
+        from pydrake.systems.primitives import LogVectorOutput
+
+        from drake_teleop.systems.valve import add_valve_friction
+
+        for i, valve in enumerate(self.valves[side]):
+            friction = add_valve_friction(builder, plant, valve)
+            self.frictions[side].append(friction)
+            logger = LogVectorOutput(
+                plant.get_state_output_port(valve.instance), builder, self.log_period
+            )
+            logger.set_name(f"{side}_valve{i}_logger")
+            loggers[f"{side}_valve{i}_state"] = logger
+
+
+def remote_start_configuration(config, mapping, X_WE_local):
+    """Remote arm angles whose end effector sits at the mapped local start pose.
+
+    Starting there means the remote robot is not yanked by a reference jump at t = 0.
+    """
+    from pydrake.math import RigidTransform, RotationMatrix
+    from pydrake.multibody.inverse_kinematics import InverseKinematics
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.solvers import Solve
+
+    from drake_teleop.mappings import quaternion as quat
+    from drake_teleop.models import add_panda
+
+    p, q = mapping.forward(X_WE_local.translation(), X_WE_local.rotation().ToQuaternion().wxyz())
+    X = RigidTransform(RotationMatrix(quat.to_matrix(q)), p)
+    plant = MultibodyPlant(0.0)
+    panda = add_panda(plant, X_WB=config.remote.base.transform(), q0=config.remote.q0)
+    plant.Finalize()
+    ik = InverseKinematics(plant)
+    E, W = panda.end_effector_frame, plant.world_frame()
+    ik.AddPositionConstraint(E, np.zeros(3), W, X.translation() - 1e-5, X.translation() + 1e-5)
+    ik.AddOrientationConstraint(E, RotationMatrix(), W, X.rotation(), 1e-4)
+    q0 = np.r_[np.asarray(config.remote.q0), panda.finger_q0]
+    ik.prog().AddQuadraticErrorCost(np.eye(len(q0)), q0, ik.q())
+    result = Solve(ik.prog(), q0)
+    if not result.is_success():
+        raise RuntimeError(
+            f"no remote start configuration reaches the mapped start pose {np.round(p, 3).tolist()}"
+        )
+    return result.GetSolution(ik.q())[:7]
+
+
+def make_config(
+    scene: V.ValveSceneConfig,
+    method: str,
+    mapping,
+    trial: V.TrialParams,
+    *,
+    log_period: float = 0.01,
+):
+    """The bilateral config of one trial: the paper's gains, the trial's operator."""
+    from drake_teleop.scenarios.bilateral import (
+        BilateralTeleopConfig,
+        GripperConfig,
+        PoseConfig,
+        SideConfig,
+        ee_pose,
+    )
+
+    def side(s: V.ValveSideConfig, gain_scale):
+        return SideConfig(
+            base=PoseConfig(xyz=list(s.base.xyz), rpy_deg=list(s.base.rpy_deg)),
+            gain_scale=gain_scale,
+            gripper=GripperConfig(kp=GRIPPER_KP, kd=GRIPPER_KD),
+        )
+
+    config = BilateralTeleopConfig(
+        local=side(scene.local, 0.1),
+        remote=side(scene.remote, 1.0),
+        log_period=log_period,
+        reference_log_period=log_period,
+    )
+    op = config.operator
+    op.stiffness *= trial.operator_stiffness_scale
+    op.rot_stiffness *= trial.operator_stiffness_scale
+    # Damping follows stiffness as sqrt, keeping the hand's damping ratio.
+    op.damping *= np.sqrt(trial.operator_stiffness_scale)
+    op.rot_damping *= np.sqrt(trial.operator_stiffness_scale)
+    X_WE0 = ee_pose(config.local)
+    config.remote.q0 = remote_start_configuration(config, mapping, X_WE0).tolist()
+    return config, X_WE0
+
+
+def trial_arrays(logs: dict, ext: ValveExtension, scene: V.ValveSceneConfig, method: str) -> dict:
+    """The arrays the metrics and plots use, from ``logs_to_dict``'s output."""
+    from drake_teleop.models import PANDA_TAU_MAX
+
+    t = logs["local_ee_pose_t"]
+    n = len(scene.local.valves)
+
+    def at(name):  # resample a logger onto the ee-pose times (same period: same samples)
+        ts, x = logs[f"{name}_t"], logs[name]
+        idx = np.clip(np.searchsorted(ts, t - 1e-9), 0, len(ts) - 1)
+        return x[idx]
+
+    angles = {}
+    for side in ("local", "remote"):
+        if ext.has_valves(side):
+            angles[side] = np.stack([at(f"{side}_valve{i}_state")[:, 0] for i in range(n)], axis=1)
+        else:
+            angles[side] = np.full((len(t), n), np.nan)
+    tau = np.concatenate(
+        [np.abs(at(f"{s}_joint_torque")) / PANDA_TAU_MAX for s in ("local", "remote")], axis=1
+    )
+    targets = V.operator_targets(method, scene)
+    return {
+        "t": t,
+        "p_local": logs["local_ee_pose"][:, :3],
+        "p_remote": at("remote_ee_pose")[:, :3],
+        "v_remote": at("remote_ee_velocity")[:, 3:],
+        "p_ref": at("remote_reference_pose")[:, :3],
+        "force": at("operator_wrench")[:, 3:],
+        "local_angles": angles["local"],
+        "remote_angles": angles["remote"],
+        "tau_ratio": tau.max(axis=1),
+        "valve_local": np.array([X.translation() for X in targets]),
+        "valve_remote": np.array([X.translation() for X in V.grasp_transforms(scene, "remote")]),
+        "waypoint": at("operator_waypoint")[:, 0],
+        "q_remote": at("remote_ee_pose")[:, 3:],
+        "q_local": logs["local_ee_pose"][:, 3:],
+        "width_remote": at("remote_gripper_width")[:, 0],
+        "width_local": at("local_gripper_width")[:, 0],
+    }
+
+
+def run_trial(
+    scene: V.ValveSceneConfig,
+    method: str,
+    trial: V.TrialParams,
+    *,
+    mapping=None,
+    fit_info: dict | None = None,
+    valves: list[int] | None = None,
+    operator: V.OperatorConfig | None = None,
+    meshcat=None,
+    t_max: float | None = None,
+    progress=None,
+    use_cache: bool = True,
+    replay_html: Path | None = None,
+):
+    """One trial of one method.
+
+    Args:
+        scene: the nominal scene (the trial perturbs it).
+        method: ``"iterative"``, ``"nn"`` or ``"direct"``.
+        trial: what this trial varies.
+        mapping: a mapping fitted on the perturbed scene (fitted here if None).
+        fit_info: what the fit reported, stored with the metrics.
+        valves: which valves to turn (default all).
+        operator: the operator's timings (default :class:`valve.OperatorConfig`).
+        meshcat: a ``Meshcat`` to draw both worlds in (and record a replay).
+        t_max: simulated-time cap (default: the script's total with all time-outs).
+        progress: ``callable(sim_time_s, t_max)`` called as the simulation advances.
+        use_cache: read/write the NN mapping cache.
+        replay_html: with ``meshcat``, write the self-contained HTML replay here.
+
+    Returns:
+        ``(metrics, arrays, logs)``: JSON-ready metrics, the arrays of
+        :func:`trial_arrays`, and the raw ``logs_to_dict`` output.
+    """
+    from drake_teleop.scenarios.bilateral import MakeBilateralTeleopDiagram, logs_to_dict
+
+    if method not in V.METHODS:
+        raise ValueError(f"unknown method {method!r}; choose from {V.METHODS}")
+    sc = V.perturb_scene(scene, trial)
+    if mapping is None:
+        t0 = time.perf_counter()
+        mapping, fit_info = V.fit_mapping(method, sc, cache_dir=None if use_cache else False)
+        fit_info = {**fit_info, "fit_wall_s": time.perf_counter() - t0}
+    ext = ValveExtension(
+        sc, local_valves=method != "direct", friction_scale=trial.valve_friction_scale
+    )
+    config, X_WE0 = make_config(sc, method, mapping, trial)
+    goals = V.task_script(
+        V.operator_targets(method, sc),
+        sc,
+        operator=operator,
+        speed_scale=trial.operator_speed_scale,
+        valves=valves,
+        home_X_WE=X_WE0,
+    )
+    script = V.to_waypoints(goals)
+    if t_max is None:
+        t_max = sum(w.duration_s + w.timeout_s for w in script) + 1.0
+    handles = MakeBilateralTeleopDiagram(
+        config, mapping, script=script, meshcat=meshcat, extensions=[ext]
+    )
+    recorder = None
+    if meshcat is not None:
+        recorder = _start_recording(handles)
+    sim = handles.create_simulator()
+    ctx = sim.get_mutable_context()
+    op = handles.operator
+    op_ctx = op.GetMyContextFromRoot(ctx)
+    wall0 = time.perf_counter()
+    chunk = 0.25
+    while not op.is_done(op_ctx) and ctx.get_time() < t_max - 1e-9:
+        sim.AdvanceTo(min(ctx.get_time() + chunk, t_max))
+        if progress is not None:
+            progress(ctx.get_time(), t_max)
+    wall = time.perf_counter() - wall0
+    t_done = ctx.get_time()
+    # A second after the script, so the logs show the valves at rest after release.
+    sim.AdvanceTo(t_done + 0.5)
+    if recorder is not None:
+        _finish_recording(handles, recorder, meshcat, replay_html)
+    logs = logs_to_dict(handles, ctx)
+    arrays = trial_arrays(logs, ext, sc, method)
+    metrics = trial_metrics(arrays, t_end=t_done, valves=valves)
+    fwd, bwd = handles.forward_mapping, handles.backward_mapping
+    calls = fwd.eval_count + bwd.eval_count
+    metrics.update(
+        {
+            "method": method,
+            "trial": dataclasses.asdict(trial),
+            "done": bool(op.is_done(op_ctx)),
+            "timeouts": op.timeouts(op_ctx),
+            "mapping_eval_ms": (
+                1e3 * (fwd.total_eval_time_s + bwd.total_eval_time_s) / calls
+                if calls
+                else float("nan")
+            ),
+            "mapping_calls": calls,
+            "sim_time_s": t_done,
+            "wall_time_s": wall,
+            "real_time_factor": t_done / wall,
+            "fit": _fit_summary(mapping, fit_info),
+        }
+    )
+    return metrics, arrays, logs
+
+
+def _fit_summary(mapping, info) -> dict:
+    r = mapping.fit_report
+    out = {"kind": mapping.kind, **(info or {})}
+    if r is not None:
+        out.update(
+            position_error_m=r.position_error_m,
+            orientation_error_rad=r.orientation_error_rad,
+            train_time_s=r.train_time_s,
+            converged=r.converged,
+            kernels=r.kernels,
+        )
+    return out
+
+
+# ----------------------------------------------------------------------------------------
+# Meshcat replay of both worlds in one animation
+
+
+def _start_recording(handles):
+    """Both visualizers record; their animations are merged into one for the replay."""
+    vis = [s for s in handles.diagram.GetSystems() if type(s).__name__ == "MeshcatVisualizer"]
+    for v in vis:
+        v.StartRecording(set_transforms_while_recording=True)
+    return vis
+
+
+def _finish_recording(handles, visualizers, meshcat, path) -> None:
+    # Each MeshcatVisualizer keeps its own animation and publishing one replaces the other,
+    # so the remote visualizer's frames are replayed into the local one's animation.
+    for v in visualizers:
+        v.StopRecording()
+    if not visualizers:
+        return
+    visualizers[0].PublishRecording()
+    if len(visualizers) > 1:
+        for v in visualizers[1:]:
+            v.PublishRecording()
+    if path is not None:
+        Path(path).write_text(meshcat.StaticHtml())
+
+
+# ----------------------------------------------------------------------------------------
+# The experiment
+
+
+def _machine() -> dict:
+    import os
+
+    return {
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "cpus": os.cpu_count(),
+        "load_avg_1min": os.getloadavg()[0],
+    }
+
+
+def run_experiment(
+    scene: V.ValveSceneConfig,
+    methods,
+    *,
+    trials: int = 2,
+    seed: int = 0,
+    out: Path,
+    valves: list[int] | None = None,
+    meshcat: bool = False,
+    use_cache: bool = True,
+    plots: bool = True,
+    progress: bool = True,
+    operator: V.OperatorConfig | None = None,
+) -> dict:
+    """Run ``trials`` trials of each method and write everything into ``out``.
+
+    Writes ``summary.json``, ``logs/<method>_trial<k>.npz`` (the Drake logs and the
+    derived arrays), ``fig6_<method>.png``, ``valve_angles.png``, ``operator_force.png``
+    and, with ``meshcat``, ``replay_<method>.html``.
+
+    Returns:
+        The summary (as written to ``summary.json``).
+    """
+    from tqdm import tqdm
+
+    out = Path(out)
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    trial_params = V.sample_trials(trials, seed)
+    mc = None
+    if meshcat:
+        from pydrake.geometry import StartMeshcat
+
+        mc = StartMeshcat()
+        print(f"Meshcat: {mc.web_url()}")
+    per_method: dict[str, list[dict]] = {m: [] for m in methods}
+    first_arrays: dict[str, dict] = {}
+    mappings: dict = {}
+    bar = tqdm(
+        total=len(methods) * trials,
+        desc="valve trials",
+        unit="trial",
+        disable=not progress,
+        dynamic_ncols=True,
+    )
+    t_start = time.perf_counter()
+    for method in methods:
+        for k, tp in enumerate(trial_params):
+            sc = V.perturb_scene(scene, tp)
+            bar.set_postfix_str(f"{method} {k + 1}/{trials}: fitting")
+            t0 = time.perf_counter()
+            mapping, info = V.fit_mapping(method, sc, cache_dir=None if use_cache else False)
+            info = {**info, "fit_wall_s": time.perf_counter() - t0}
+
+            def prog(t, t_max, method=method, k=k):
+                bar.set_postfix_str(f"{method} {k + 1}/{trials}: t = {t:5.1f} s")
+
+            if mc is not None:
+                mc.Delete()
+            metrics, arrays, logs = run_trial(
+                scene,
+                method,
+                tp,
+                mapping=mapping,
+                fit_info=info,
+                valves=valves,
+                operator=operator,
+                meshcat=mc,
+                progress=prog,
+                replay_html=out / f"replay_{method}.html" if (mc is not None and k == 0) else None,
+            )
+            metrics["trial_index"] = k
+            per_method[method].append(metrics)
+            np.savez_compressed(
+                out / "logs" / f"{method}_trial{k}.npz",
+                **logs,
+                **{f"arrays_{n}": v for n, v in arrays.items()},
+            )
+            if k == 0:
+                first_arrays[method] = arrays
+                mappings[method] = mapping
+            bar.update(1)
+    bar.close()
+    summary = {
+        "scene": dataclasses.asdict(scene),
+        "seed": seed,
+        "trials_per_method": trials,
+        "valves": valves if valves is not None else list(range(len(scene.local.valves))),
+        "total_wall_s": time.perf_counter() - t_start,
+        "machine": _machine(),
+        "paper_table_ii": PAPER_TABLE_II,
+        "methods": {m: summarize(m, per_method[m]) for m in methods},
+        "trial_metrics": per_method,
+    }
+    (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2))
+    if plots:
+        write_plots(out, scene, first_arrays, mappings)
+    return summary
+
+
+def write_plots(
+    out: Path, scene: V.ValveSceneConfig, first_arrays: dict, mappings: dict
+) -> list[Path]:
+    """The PNG figures of one run (first trial of each method)."""
+    from drake_teleop.scenarios import valve_plots as P
+
+    paths = []
+    center = np.mean([X.translation() for X in V.grasp_transforms(scene, "local")], axis=0)
+    grid = V.cube_grid(center + [0.0, 0.0, 0.05], half_size=0.2, n=5)
+    for method, a in first_arrays.items():
+        paths.append(
+            P.plot_workspace_mapping(
+                out / f"fig6_{method}.png",
+                a,
+                mappings[method],
+                grid,
+                title=f"{method}: local (left) and remote (right) workspaces, end-effector paths",
+            )
+        )
+    paths.append(P.plot_valve_angles(out / "valve_angles.png", first_arrays))
+    paths.append(P.plot_operator_force(out / "operator_force.png", first_arrays))
+    return paths
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    return x
