@@ -16,6 +16,7 @@ import pytest
 
 from drake_teleop.mappings import (
     DirectMapping,
+    FlowMapping,
     IterativeMapping,
     Mapping,
     Poses,
@@ -49,6 +50,8 @@ class Kind:
 KINDS = {
     "iterative": Kind(IterativeMapping.fit),
     "direct": Kind(DirectMapping.fit, meets_tolerance=False),
+    # Trains to the paper's tolerances in a few seconds per scene; the budget is a safety net.
+    "flow": Kind(lambda l, r: FlowMapping.fit(l, r, max_seconds=90, progress=False)),
 }
 
 POSITION_TOLERANCE = 1e-3
@@ -268,3 +271,28 @@ def test_save_load_round_trip(kind, scene, tmp_path):
     ]:
         for x, y in zip(a, b, strict=True):
             np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind, scene", PAIRS, ids=IDS)
+def test_derivatives_primitive_agrees_with_public_methods(kind, scene):
+    # W (the map from dx/dt to the angular velocity of g) is only reachable through this
+    # primitive; the base class' velocity fallbacks are built on it.
+    local, _, m = fitted(kind, scene)
+    p, q, rng = sample(local, 30, seed=6)
+    v = rng.normal(size=p.shape)
+    w = random_angular_velocity(local.dim, len(p), rng)
+    p2, g, J, W = m._derivatives(p)
+    assert J.shape == (len(p), local.dim, local.dim) and W.shape == (len(p), 3, local.dim)
+    f2, q2 = m.forward(p, q)
+    np.testing.assert_allclose(p2, f2, rtol=0, atol=1e-12)
+    assert quat.angle(quat.multiply(g, q), q2).max() <= 1e-9
+    np.testing.assert_allclose(J, m.jacobian(p), rtol=0, atol=1e-12)
+    v2, w2 = m.forward_velocity(p, q, v, w)
+    np.testing.assert_allclose(np.einsum("mij,mj->mi", J, v), v2, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(
+        quat.rotate(g, w) + np.einsum("mij,mj->mi", W, v), w2, rtol=0, atol=1e-10
+    )
+    # The base class' fallbacks (used by kinds that do not fuse) agree too.
+    vb, wb = Mapping._backward_velocity(m, f2, v2, w2)
+    np.testing.assert_allclose(vb, v, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(wb, w, rtol=0, atol=1e-8)

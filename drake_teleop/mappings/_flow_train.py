@@ -18,6 +18,8 @@ from drake_teleop.mappings.flow import _flow, _mlp, _report, _warn_not_converged
 _TINY = 1e-30
 #: Polish once the position learning rate has dropped by this factor (measured: see BENCHMARKS.md).
 _POLISH_AFTER = 4
+#: Spread of the first-layer weights and biases of the coupling MLPs (normalised units).
+_FIRST_SPREAD = 1.0
 
 
 def _init_mlp(gen, sizes, first_spread):
@@ -254,7 +256,7 @@ def train(
     D = local.dim
     prob = _Problem(local, remote, lambdas, jacobian_samples, gen)
     couplings = [
-        _init_mlp(gen, [D - 1] + [hidden_units] * coupling_hidden_layers + [2], 2.0)
+        _init_mlp(gen, [D - 1] + [hidden_units] * coupling_hidden_layers + [2], _FIRST_SPREAD)
         for _ in range(coupling_layers)
     ]
     ori = _init_mlp(

@@ -1,0 +1,268 @@
+"""FlowMapping: closed-form derivatives against autograd, the NumPy path against torch,
+files, interruption and reproducibility (the shared contract is in test_contract.py)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import torch
+
+from drake_teleop.mappings import FlowMapping, MappingFileError, MappingInputError, load_mapping
+from drake_teleop.mappings import quaternion as quat
+from drake_teleop.scenarios.toy2d import toy_poses
+
+
+def random_flow(dim: int, seed: int, layers: int = 4, hidden: int = 8, scale: float = 1.0):
+    """A flow with random (not trained) weights: a strongly non-linear map to test maths on."""
+    rng = np.random.default_rng(seed)
+
+    def mlp(sizes):
+        return [
+            (rng.normal(scale=scale, size=(b, a)), rng.normal(scale=scale, size=b))
+            for a, b in zip(sizes[:-1], sizes[1:], strict=True)
+        ]
+
+    couplings = [mlp([dim - 1, hidden, hidden, 2]) for _ in range(layers)]
+    orientation = mlp([dim, hidden, hidden, 1 if dim == 2 else 3])
+    return FlowMapping(
+        dim,
+        couplings,
+        orientation,
+        center=rng.normal(size=dim) * 0.1,
+        spread=0.3,
+        offset=rng.normal(size=dim) * 0.05,
+        alpha=1.1,
+    )
+
+
+def points(dim, n, seed):
+    return np.random.default_rng(seed).uniform(-0.2, 1.2, (n, dim))
+
+
+@pytest.fixture(scope="module")
+def toy_fit():
+    local, remote, _ = toy_poses(1)
+    return local, remote, FlowMapping.fit(local, remote, progress=False, max_seconds=60)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_analytic_jacobian_matches_autograd(dim):
+    m = random_flow(dim, seed=dim)
+    X = points(dim, 25, seed=1)
+    J = m.jacobian(X)
+    for x, Jx in zip(X, J, strict=True):
+        Ja = torch.autograd.functional.jacobian(
+            lambda t: m.torch_forward(t[None])[0], torch.tensor(x)
+        )
+        np.testing.assert_allclose(Jx, Ja.numpy(), rtol=1e-12, atol=1e-12)
+    # The torch training path computes the same closed-form J.
+    _, Jt = m.torch_forward(torch.tensor(X), with_jac=True)
+    np.testing.assert_allclose(J, Jt.numpy(), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_angular_velocity_map_matches_differentiated_g(dim):
+    m = random_flow(dim, seed=10 + dim)
+    X = points(dim, 30, seed=2)
+    _, g, _, W = m._derivatives(X)
+    h = 1e-6
+    for i in range(dim):
+        e = np.zeros(dim)
+        e[i] = h
+        _, gp = m._pose(X + e)
+        _, gm = m._pose(X - e)
+        dg = (gp - gm) / (2 * h)
+        w = 2.0 * quat.multiply(dg, quat.conjugate(g))[:, 1:]
+        np.testing.assert_allclose(W[:, :, i], w, rtol=0, atol=1e-7)
+    if dim == 2:
+        np.testing.assert_array_equal(W[:, :2, :], 0.0)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_fused_forward_velocity_equals_jacobian_formula(dim):
+    m = random_flow(dim, seed=20 + dim)
+    rng = np.random.default_rng(3)
+    X = points(dim, 40, seed=3)
+    Q = quat.normalize(rng.normal(size=(40, 4))) if dim == 3 else quat.from_yaw(rng.normal(size=40))
+    v = rng.normal(size=(40, dim))
+    w = rng.normal(size=(40, 3))
+    if dim == 2:
+        w[:, :2] = 0
+    v2, w2 = m.forward_velocity(X, Q, v, w)
+    _, g, J, W = m._derivatives(X)
+    np.testing.assert_allclose(v2, np.einsum("mij,mj->mi", J, v), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        w2, quat.rotate(g, w) + np.einsum("mij,mj->mi", W, v), rtol=0, atol=1e-12
+    )
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_determinant_positive_on_grid_even_for_wild_weights(dim):
+    m = random_flow(dim, seed=30 + dim, scale=3.0)
+    axes = [np.linspace(-1.0, 2.0, 60 if dim == 2 else 14)] * dim
+    X = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, dim)
+    det = np.linalg.det(m.jacobian(X))
+    assert det.min() > 0.0
+    # Each layer contributes exp(s) with |s| <= S, so det J is bounded on both sides.
+    K, S = len(m._couplings), m._S
+    assert det.min() >= np.exp(-K * S) * (1 - 1e-9)
+    assert det.max() <= np.exp(K * S) * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_backward_is_exact_inverse(dim):
+    m = random_flow(dim, seed=40 + dim, scale=2.0)
+    X = points(dim, 200, seed=4)
+    Q = quat.normalize(np.random.default_rng(4).normal(size=(200, 4)))
+    if dim == 2:
+        Q = quat.from_yaw(np.linspace(-3, 3, 200))
+    X2, Q2 = m.forward(X, Q)
+    Xb, Qb = m.backward(X2, Q2)
+    np.testing.assert_allclose(Xb, X, rtol=0, atol=1e-10)
+    assert quat.angle(Qb, Q).max() < 1e-7
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_numpy_path_equals_torch_model(dim, toy_fit):
+    m = toy_fit[2] if dim == 2 else random_flow(3, seed=5)
+    X = points(dim, 10_000, seed=6)
+    p2, g = m._pose(X)
+    with torch.no_grad():
+        pt = m.torch_forward(torch.tensor(X)).numpy()
+        r = m.torch_rotvec(torch.tensor(X)).numpy()
+    np.testing.assert_allclose(p2, pt, rtol=0, atol=1e-9)
+    rho = 0.5 * np.pi * (np.concatenate([np.zeros((len(X), 2)), r], 1) if dim == 2 else r)
+    np.testing.assert_allclose(g, quat.exp(rho), rtol=0, atol=1e-9)
+
+
+def test_toy_fit_converges_and_reports(toy_fit):
+    local, remote, m = toy_fit
+    r = m.fit_report
+    assert r.converged
+    assert r.position_error_m <= 1e-3 and r.orientation_error_rad <= 0.025
+    assert r.kernels == 4 and r.iterations > 0
+    assert 0 < r.extra["alpha"]
+
+
+def test_save_load_round_trip(toy_fit, tmp_path):
+    local, _, m = toy_fit
+    path = m.save(tmp_path / "flow.npz")
+    with pytest.raises(FileExistsError):
+        m.save(path)
+    loaded = load_mapping(path)
+    assert isinstance(loaded, FlowMapping)
+    assert loaded.fit_report == m.fit_report
+    X = points(2, 50, seed=7)
+    Q = quat.from_yaw(np.linspace(-1, 1, 50))
+    for a, b in zip(loaded.forward(X, Q), m.forward(X, Q), strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(loaded.jacobian(X), m.jacobian(X))
+
+
+def _tamper(src, dst, change):
+    with np.load(src, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    change(arrays)
+    with open(dst, "wb") as f:
+        np.savez(f, **arrays)
+    return dst
+
+
+@pytest.mark.parametrize(
+    "how, match",
+    [
+        ("wrong_shape", "coupling 1 layer 1"),
+        ("missing", "lacks"),
+        ("nan", "non-finite"),
+        ("bad_spread", "spread"),
+    ],
+)
+def test_tampered_file_fails_cleanly(toy_fit, tmp_path, how, match):
+    src = toy_fit[2].save(tmp_path / "ok.npz")
+
+    def change(a):
+        if how == "wrong_shape":
+            a["a_c1_W1"] = a["a_c1_W1"][:, :-1]
+        elif how == "missing":
+            del a["a_o_b2"]
+        elif how == "nan":
+            w = a["a_c0_W0"].copy()
+            w[0, 0] = np.nan
+            a["a_c0_W0"] = w
+        else:
+            a["meta"] = np.array(str(a["meta"][()]).replace('"spread": ', '"spread": -'))
+
+    bad = _tamper(src, tmp_path / f"{how}.npz", change)
+    with pytest.raises(MappingFileError, match=match):
+        load_mapping(bad)
+
+
+def _fit_stopped_at(step_limit, seed, **kw):
+    local, remote, _ = toy_poses(1)
+    seen = []
+
+    def stop(step, pos_err, ori_err):
+        seen.append((pos_err, ori_err))
+        if step >= step_limit:
+            raise KeyboardInterrupt
+
+    with pytest.warns(RuntimeWarning, match="interrupted"):
+        m = FlowMapping.fit(local, remote, seed=seed, callback=stop, **kw)
+    return m, seen
+
+
+def test_keyboard_interrupt_keeps_best_model_not_converged():
+    m, seen = _fit_stopped_at(40, seed=0, progress=True)
+    r = m.fit_report
+    assert not r.converged
+    assert r.iterations == 40
+    # The returned model is the best seen, far better than the identity it started from.
+    assert r.position_error_m <= min(p for p, _ in seen) * (1 + 1e-9)
+    assert r.position_error_m < 0.5 * seen[0][0]
+
+
+def test_same_seed_same_mapping_other_seed_differs():
+    a, _ = _fit_stopped_at(25, seed=3, progress=False)
+    b, _ = _fit_stopped_at(25, seed=3, progress=False)
+    c, _ = _fit_stopped_at(25, seed=4, progress=False)
+    for k, v in a._arrays().items():
+        np.testing.assert_array_equal(v, b._arrays()[k])
+    assert np.abs(a._arrays()["c0_W0"] - c._arrays()["c0_W0"]).max() > 1e-3
+
+
+def test_time_budget_returns_unconverged_with_warning():
+    local, remote, _ = toy_poses(10)
+    with pytest.warns(RuntimeWarning, match="max_seconds"):
+        m = FlowMapping.fit(local, remote, max_seconds=0.5, progress=False)
+    assert not m.fit_report.converged
+    assert m.fit_report.position_error_m > 1e-3
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"lambdas": (0.1, 0.2)}, "lambdas"),
+        ({"lambdas": (0.1, -1.0, 0.3)}, "lambdas"),
+        ({"coupling_layers": 0}, "coupling_layers"),
+        ({"hidden_units": 2.5}, "hidden_units"),
+        ({"max_seconds": float("nan")}, "max_seconds"),
+        ({"position_tolerance": 0.0}, "position_tolerance"),
+    ],
+)
+def test_bad_arguments_raise_before_training(kw, match):
+    local, remote, _ = toy_poses(1)
+    with pytest.raises(MappingInputError, match=match):
+        FlowMapping.fit(local, remote, progress=False, **kw)
+
+
+def test_planar_outputs_stay_planar(toy_fit):
+    m = toy_fit[2]
+    X = points(2, 100, seed=8)
+    _, q2 = m.forward(X, quat.from_yaw(np.zeros(100)))
+    assert np.abs(q2[:, 1:3]).max() == 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _, w2 = m.forward_velocity(X, q2, np.ones((100, 2)), np.zeros((100, 3)))
+    assert np.abs(w2[:, :2]).max() == 0.0
