@@ -1,0 +1,42 @@
+"""The notebooks run top to bottom (fast mode: ``DRAKE_TELEOP_FAST=1``).
+
+Adding a notebook is one line in ``NOTEBOOKS``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
+
+NOTEBOOKS = [
+    "toy_2d.ipynb",
+]
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_notebook_runs(name, monkeypatch):
+    path = NOTEBOOK_DIR / name
+    assert path.is_file(), f"missing notebook {path}"
+    nb = nbformat.read(path, as_version=4)
+    # The kernel inherits this environment: fast mode, and one thread per library.
+    monkeypatch.setenv("DRAKE_TELEOP_FAST", "1")
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    client = NotebookClient(
+        nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOK_DIR)}}
+    )
+    client.execute()  # raises CellExecutionError, with the cell and traceback, on failure
+    errors = [
+        o
+        for c in nb.cells
+        if c.cell_type == "code"
+        for o in c.get("outputs", [])
+        if o.get("output_type") == "error"
+    ]
+    assert not errors
+    # Every code cell ran (none was skipped).
+    assert all(c.get("execution_count") for c in nb.cells if c.cell_type == "code")
