@@ -1,0 +1,190 @@
+"""Simulations of the full bilateral diagram (two Pandas coupled through a mapping)."""
+
+import numpy as np
+import pytest
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.math import RigidTransform
+
+from drake_teleop.mappings import DirectMapping, Poses
+from drake_teleop.mappings import quaternion as quat
+from drake_teleop.models import PANDA_TAU_MAX
+from drake_teleop.scenarios.bilateral import (
+    BilateralTeleopConfig,
+    BoxConfig,
+    MakeBilateralTeleopDiagram,
+    PoseConfig,
+    SideConfig,
+    demo_script,
+    ee_pose,
+    logs_to_dict,
+)
+from drake_teleop.systems import Waypoint
+
+IDENTITY = DirectMapping.identity(3)
+
+
+def _simulate(config, mapping, script, t_end):
+    handles = MakeBilateralTeleopDiagram(config, mapping, script=script)
+    sim = handles.create_simulator()
+    sim.AdvanceTo(t_end)
+    return handles, logs_to_dict(handles, sim.get_context())
+
+
+def _push_down_script(config, depth=0.10):
+    X0 = ee_pose(config.local)
+    X1 = RigidTransform(X0.rotation(), X0.translation() - [0.0, 0.0, depth])
+    return [Waypoint(X1, duration_s=1.5, position_tolerance=0.005, timeout_s=1.5)]
+
+
+def test_without_operator_both_robots_stay_still():
+    handles, logs = _simulate(BilateralTeleopConfig(), IDENTITY, None, 1.0)
+    for side in ("local", "remote"):
+        p = logs[f"{side}_ee_pose"][:, :3]
+        assert np.abs(p - p[0]).max() < 1e-3, side
+        assert np.abs(logs[f"{side}_ee_velocity"]).max() < 5e-3, side
+    assert handles.operator is None and "operator_wrench" not in logs
+
+
+@pytest.fixture(scope="module")
+def free_push():
+    config = BilateralTeleopConfig()
+    return _simulate(config, IDENTITY, _push_down_script(config), 3.0)
+
+
+def test_remote_follows_the_pushed_local_robot(free_push):
+    handles, logs = free_push
+    local = logs["local_ee_pose"][:, :3]
+    remote = logs["remote_ee_pose"][:, :3]
+    # The operator moved the local robot 10 cm down...
+    assert local[0, 2] - local[-1, 2] > 0.09
+    # ...and the remote robot followed: within 1 cm while moving (4.4 mm measured), 1 mm
+    # once settled (0.3 mm measured).
+    err = np.linalg.norm(local - remote, axis=1)
+    assert err.max() < 0.01
+    assert err[-20:].max() < 1e-3
+    # Torques stayed within the Panda's limits on both robots.
+    for side in ("local", "remote"):
+        assert (np.abs(logs[f"{side}_joint_torque"]) <= PANDA_TAU_MAX + 1e-9).all()
+    assert logs["operator_waypoint"][-1, 0] == 1  # the push was completed
+
+
+def test_blocked_remote_robot_is_felt_by_the_operator(free_push):
+    config = BilateralTeleopConfig()
+    X0 = ee_pose(config.remote)
+    # A box whose top is 4 cm below the remote tool centre point stops the fingers.
+    top = X0.translation()[2] - 0.04
+    config.remote.obstacles = [
+        BoxConfig(
+            size=[0.3, 0.3, 0.1],
+            name="blocker",
+            pose=PoseConfig(xyz=[*X0.translation()[:2], top - 0.05]),
+        )
+    ]
+    _, blocked = _simulate(config, IDENTITY, _push_down_script(config), 3.0)
+    _, free = free_push
+    remote_z = blocked["remote_ee_pose"][:, 2]
+    assert remote_z.min() > top - 0.01  # the remote robot did not go through the box
+    f_free = np.linalg.norm(free["operator_wrench"][-50:, 3:], axis=1).mean()
+    f_blocked = np.linalg.norm(blocked["operator_wrench"][-50:, 3:], axis=1).mean()
+    # Haptic feedback: holding the local robot where the remote one cannot go takes force
+    # (measured 3.3 N against 0.14 N unobstructed).
+    assert f_blocked > 1.5
+    assert f_blocked > 5 * f_free
+    # The local robot is held back too (by the local impedance, 0.1 x 600 N/m, against the
+    # operator's 300 N/m arm): it stops short of where it went unobstructed.
+    assert blocked["local_ee_pose"][-1, 2] > free["local_ee_pose"][-1, 2] + 0.005
+
+
+def test_references_change_only_at_hold_instants(free_push):
+    _, logs = free_push
+    for name in ("remote_reference_pose", "local_reference_pose", "remote_reference_velocity"):
+        t, x = logs[f"{name}_t"], logs[name]
+        assert np.allclose(np.diff(t), 1e-3)  # logged every step
+        changed = np.flatnonzero(np.any(np.diff(x, axis=0) != 0.0, axis=1)) + 1
+        assert len(changed) > 50, name  # the reference did move
+        # The hold updates at k * 10 ms; a logger publishes at the end of a step, so the new
+        # value first shows in the sample 1 ms later. Every change has that same phase.
+        phase = (t[changed] - 1e-3) / 0.01
+        assert np.abs(phase - np.round(phase)).max() < 1e-6, name
+
+
+def _fit_data():
+    rng = np.random.default_rng(0)
+    x = np.array([[0.45, -0.1, 0.3], [0.5, 0.1, 0.35], [0.35, 0.0, 0.45], [0.55, 0.05, 0.25]])
+    qa = np.tile(quat.from_axis_angle(np.array([1.0, 0.0, 0.0]), np.pi), (4, 1))
+    x2 = x + rng.normal(scale=0.03, size=x.shape)
+    qb = quat.multiply(quat.from_axis_angle(rng.normal(size=(4, 3)), np.full(4, 0.2)), qa)
+    return Poses(x, qa), Poses(x2, qb)
+
+
+def _mapping_kinds():
+    kinds = [
+        (
+            "direct",
+            lambda: DirectMapping(
+                quat.from_axis_angle(np.array([0, 0, 1.0]), 0.1), np.array([0.02, 0.0, 0.0])
+            ),
+        )
+    ]
+    import drake_teleop.mappings as m
+
+    if hasattr(m, "IterativeMapping"):
+        kinds.append(("iterative", lambda: m.IterativeMapping.fit(*_fit_data())))
+    if hasattr(m, "FlowMapping"):
+        kinds.append(
+            ("flow", lambda: m.FlowMapping.fit(*_fit_data(), max_seconds=5.0, progress=False))
+        )
+    return kinds
+
+
+@pytest.mark.parametrize("kind,make", _mapping_kinds(), ids=[k for k, _ in _mapping_kinds()])
+def test_diagram_builds_and_runs_for_each_mapping_kind(kind, make):
+    mapping = make()
+    assert mapping.kind == kind
+    handles = MakeBilateralTeleopDiagram(
+        BilateralTeleopConfig(), mapping, script=demo_script(BilateralTeleopConfig())
+    )
+    dot = handles.diagram.GetGraphvizString()
+    for name in (
+        "forward_mapping",
+        "backward_mapping",
+        "operator",
+        "local_plant",
+        "remote_impedance_controller",
+        "remote_reference_pose_hold",
+    ):
+        assert name in dot
+    sim = handles.create_simulator()
+    sim.AdvanceTo(0.1)
+    # 0.1 s at 100 Hz: the mapping ran about 10 times (plus the initialisation).
+    assert 10 <= handles.forward_mapping.eval_count <= 12
+    assert handles.forward_mapping.mean_eval_time_ms > 0
+    logs = logs_to_dict(handles, sim.get_context())
+    ref = logs["remote_reference_pose"][-1]
+    p, q = mapping.forward(logs["local_ee_pose"][-1, :3], logs["local_ee_pose"][-1, 3:])
+    # The hold carries the mapped local pose (sampled at most 10 ms earlier).
+    assert np.linalg.norm(ref[:3] - p) < 5e-3
+
+
+def test_config_yaml_round_trip_and_validation():
+    config = BilateralTeleopConfig()
+    config.remote.obstacles = [
+        BoxConfig(size=[0.1, 0.2, 0.3], pose=PoseConfig(xyz=[0.5, 0.0, 0.1]))
+    ]
+    config.remote.base = PoseConfig(xyz=[0.1, 0.0, 0.0], rpy_deg=[0.0, 0.0, 30.0])
+    text = yaml_dump_typed(config)
+    back = yaml_load_typed(schema=BilateralTeleopConfig, data=text)
+    assert back == config
+    partial = yaml_load_typed(
+        schema=BilateralTeleopConfig,
+        data="remote: {gains: {kp: 500.0}}\noperator: {max_force: 20.0}",
+    )
+    assert partial.remote.gains.kp == 500.0 and partial.operator.max_force == 20.0
+    assert partial.local.gain_scale == pytest.approx(0.1)
+    bad = BilateralTeleopConfig(reference_period=0.0105)
+    with pytest.raises(ValueError, match="multiple of time_step"):
+        MakeBilateralTeleopDiagram(bad, IDENTITY)
+    with pytest.raises(ValueError, match="q0"):
+        MakeBilateralTeleopDiagram(BilateralTeleopConfig(local=SideConfig(q0=[0.0] * 6)), IDENTITY)
+    with pytest.raises(ValueError, match="3D Mapping"):
+        MakeBilateralTeleopDiagram(BilateralTeleopConfig(), DirectMapping.identity(2))
