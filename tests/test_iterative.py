@@ -114,3 +114,22 @@ def test_progress_bar_gives_the_same_fit(capsys):
     assert a.fit_report.iterations == 600 and a.num_kernels > 0
     for name, arr in a._arrays().items():
         np.testing.assert_array_equal(arr, b._arrays()[name], err_msg=name)
+
+
+def test_evaluation_leaves_its_inputs_alone():
+    _, _, m = fitted("iterative", "toy-10")
+    rng = np.random.default_rng(2)
+    p = rng.uniform(0, 1, (7, 2))
+    q = quat.from_yaw(rng.uniform(-3, 3, 7))
+    v = rng.normal(size=(7, 2))
+    w = np.zeros((7, 3))
+    w[:, 2] = rng.normal(size=7)
+    before = [a.copy() for a in (p, q, v, w)]
+    m.forward(p, q)
+    m.backward(p, q)
+    m.jacobian(p)
+    m.forward_velocity(p, q, v, w)
+    m.backward_velocity(p, q, v, w)
+    m._derivatives(p)
+    for a, b in zip((p, q, v, w), before, strict=True):
+        np.testing.assert_array_equal(a, b)

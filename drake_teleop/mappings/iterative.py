@@ -28,6 +28,15 @@ RHO2_HI_FACTOR = 3.0
 _NO_QUATERNIONS = np.zeros((0, 4))
 
 
+def _c(a: np.ndarray) -> np.ndarray:
+    """A C-contiguous, writable float64 array: numba compiles one specialisation per array
+    layout and per read-only flag, so every call must pass the same kind (Poses hold
+    read-only arrays)."""
+    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=np.float64, order="C")
+
+
 def _check_param(name: str, value, lo: float, hi: float, *, lo_open=True, hi_open=False):
     try:
         x = float(value)
@@ -233,8 +242,8 @@ class IterativeMapping(Mapping):
         D = local.dim
         Zx = np.array(local.positions, dtype=np.float64, order="C")
         Zq = np.array(local.quaternions, dtype=np.float64, order="C")
-        Bx = np.ascontiguousarray(remote.positions, dtype=np.float64)
-        Bq = np.ascontiguousarray(remote.quaternions, dtype=np.float64)
+        Bx = _c(remote.positions)
+        Bq = _c(remote.quaternions)
         rho2_lo, rho2_hi = _rho2_interval(Zx)
         # Grown in chunks so that a generous cap costs no memory up front.
         L = np.zeros((min(max_kernels, 1024), kern.layer_columns(D)))
@@ -346,29 +355,25 @@ class IterativeMapping(Mapping):
         return self._L.shape[0]
 
     def _pose(self, p):
-        return kern.pose(self._L, np.ascontiguousarray(p), _NO_QUATERNIONS, False)
+        return kern.pose(self._L, _c(p), _NO_QUATERNIONS, False)
 
     def _inverse_pose(self, p2):
-        return kern.inverse_pose(self._L, np.ascontiguousarray(p2), _NO_QUATERNIONS, False)
+        return kern.inverse_pose(self._L, _c(p2), _NO_QUATERNIONS, False)
 
     def _forward_pose(self, p, q):
-        return kern.pose(self._L, np.ascontiguousarray(p), np.ascontiguousarray(q), True)
+        return kern.pose(self._L, _c(p), _c(q), True)
 
     def _backward_pose(self, p2, q2):
-        return kern.inverse_pose(self._L, np.ascontiguousarray(p2), np.ascontiguousarray(q2), True)
+        return kern.inverse_pose(self._L, _c(p2), _c(q2), True)
 
     def _derivatives(self, p):
-        return kern.derivatives(self._L, np.ascontiguousarray(p))
+        return kern.derivatives(self._L, _c(p))
 
     def _forward_velocity(self, p, v, w):
-        return kern.forward_velocity(
-            self._L, np.ascontiguousarray(p), np.ascontiguousarray(v), np.ascontiguousarray(w)
-        )
+        return kern.forward_velocity(self._L, _c(p), _c(v), _c(w))
 
     def _backward_velocity(self, p2, v2, w2):
-        return kern.backward_velocity(
-            self._L, np.ascontiguousarray(p2), np.ascontiguousarray(v2), np.ascontiguousarray(w2)
-        )
+        return kern.backward_velocity(self._L, _c(p2), _c(v2), _c(w2))
 
     # ----------------------------------------------------------------- files
     def _arrays(self):
