@@ -187,8 +187,8 @@ class IterativeMapping(Mapping):
         position_tolerance: float = 1e-3,
         orientation_tolerance: float = 0.025,
         max_kernels: int = DEFAULT_MAX_KERNELS,
-        patience: int | None = DEFAULT_PATIENCE,
         progress: bool = False,
+        patience: int | None = DEFAULT_PATIENCE,
     ) -> IterativeMapping:
         """Algorithm 1 of the paper: add layers until both mean errors meet their tolerance.
 
@@ -218,9 +218,9 @@ class IterativeMapping(Mapping):
             position_tolerance: mean position error to reach, metres.
             orientation_tolerance: mean full rotation angle error to reach, radians.
             max_kernels: cap on the number of layers.
+            progress: show a tqdm progress bar.
             patience: stop after this many layers without a better score; ``None``
                 never stops early.
-            progress: show a tqdm progress bar.
 
         Returns:
             The fitted mapping; ``fit_report.kernels`` is its number of layers, and
