@@ -172,6 +172,10 @@ def test_config_yaml_round_trip_and_validation():
         BoxConfig(size=[0.1, 0.2, 0.3], pose=PoseConfig(xyz=[0.5, 0.0, 0.1]))
     ]
     config.remote.base = PoseConfig(xyz=[0.1, 0.0, 0.0], rpy_deg=[0.0, 0.0, 30.0])
+    from drake_teleop.scenarios.bilateral import ValveConfig
+
+    config.local.valves = [ValveConfig(pose=PoseConfig(xyz=[0.6, 0.0, 0.2]), name="v")]
+    config.local.valves[0].params.friction_torque = 0.5
     text = yaml_dump_typed(config)
     back = yaml_load_typed(schema=BilateralTeleopConfig, data=text)
     assert back == config
@@ -188,3 +192,38 @@ def test_config_yaml_round_trip_and_validation():
         MakeBilateralTeleopDiagram(BilateralTeleopConfig(local=SideConfig(q0=[0.0] * 6)), IDENTITY)
     with pytest.raises(ValueError, match="3D Mapping"):
         MakeBilateralTeleopDiagram(BilateralTeleopConfig(), DirectMapping.identity(2))
+
+
+def test_valves_and_extensions_are_added_and_logged():
+    from drake_teleop.scenarios.bilateral import SceneExtension, ValveConfig
+
+    calls = []
+
+    class Recorder(SceneExtension):
+        def add_to_plant(self, side, plant, side_config):
+            calls.append(("plant", side, plant.is_finalized()))
+
+        def connect(self, side, builder, plant, loggers):
+            calls.append(("connect", side, plant.is_finalized()))
+
+    config = BilateralTeleopConfig()
+    config.remote.valves = [
+        ValveConfig(pose=PoseConfig(xyz=[0.6, 0.2, 0.1], rpy_deg=[0.0, -90.0, 0.0]))
+    ]
+    handles = MakeBilateralTeleopDiagram(config, IDENTITY, extensions=[Recorder()])
+    assert calls == [
+        ("plant", "local", False),
+        ("plant", "remote", False),
+        ("connect", "local", True),
+        ("connect", "remote", True),
+    ]
+    assert len(handles.valves["remote"]) == 1 and handles.valves["local"] == []
+    sim = handles.create_simulator()
+    handles.valves["remote"][0].joint.set_angle(
+        handles.plants["remote"].GetMyMutableContextFromRoot(sim.get_mutable_context()), 0.3
+    )
+    sim.AdvanceTo(0.2)
+    logs = logs_to_dict(handles, sim.get_context())
+    angle = logs["remote_valve0_angle"][:, 0]
+    # Friction holds the untouched valve where it was put.
+    assert angle[-1] == pytest.approx(0.3, abs=1e-3)

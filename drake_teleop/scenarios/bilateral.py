@@ -37,7 +37,14 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, ZeroOrderHold
 
 from drake_teleop.mappings.base import Mapping
-from drake_teleop.models import PANDA_FINGER_FORCE_MAX, PANDA_Q_HOME, PandaHandles, add_panda
+from drake_teleop.models import (
+    PANDA_FINGER_FORCE_MAX,
+    PANDA_Q_HOME,
+    PandaHandles,
+    ValveParams,
+    add_panda,
+    add_valve,
+)
 from drake_teleop.systems import (
     CartesianImpedanceController,
     GripperController,
@@ -47,6 +54,7 @@ from drake_teleop.systems import (
     ScriptedOperator,
     Waypoint,
 )
+from drake_teleop.systems.valve import add_valve_friction
 
 SIDES = ("local", "remote")
 
@@ -102,6 +110,21 @@ class GripperConfig:
     force_limit: float = PANDA_FINGER_FORCE_MAX
 
 
+@dataclass
+class ValveConfig:
+    """A valve (see :func:`drake_teleop.models.add_valve`) welded in a side's world.
+
+    Attributes:
+        pose: ``X_WV``, the valve frame (origin on the block face, z the valve axis).
+        params: size, damping and friction.
+        name: suffix of the model instance name ``<side>_<name>`` (default ``valve<i>``).
+    """
+
+    pose: PoseConfig = field(default_factory=PoseConfig)
+    params: ValveParams = field(default_factory=ValveParams)
+    name: str = ""
+
+
 def _default_table() -> BoxConfig:
     # Top surface at z = 0, where the base stands; reaches in front of the robot.
     return BoxConfig(size=[1.0, 1.2, 0.05], pose=PoseConfig(xyz=[0.3, 0.0, -0.025]), name="table")
@@ -123,6 +146,8 @@ class SideConfig:
         gripper: finger PD gains.
         table: the table the Panda stands on (``None`` for none).
         obstacles: further boxes welded to the world (e.g. to block the robot in tests).
+        valves: valves in this world; each gets a :class:`ValveFriction` and its angle is
+            logged as ``<side>_<name>_angle``.
     """
 
     base: PoseConfig = field(default_factory=PoseConfig)
@@ -134,6 +159,7 @@ class SideConfig:
     gripper: GripperConfig = field(default_factory=GripperConfig)
     table: BoxConfig | None = field(default_factory=_default_table)
     obstacles: list[BoxConfig] = field(default_factory=list)
+    valves: list[ValveConfig] = field(default_factory=list)
 
     def scaled_gains(self) -> ImpedanceGains:
         return self.gains.scaled(self.gain_scale)
@@ -195,6 +221,12 @@ class BilateralTeleopConfig:
                         f"{side} box {box.name or i} needs 3 positive sizes, got {box.size}"
                     )
                 box.pose.transform()
+            for i, valve in enumerate(s.valves):
+                valve.pose.transform()
+                try:
+                    valve.params.validate()
+                except ValueError as e:
+                    raise ValueError(f"{side}.valves[{i}]: {e}") from None
         if len(self.meshcat_offset) != 3:
             raise ValueError(f"meshcat_offset must have 3 entries, got {self.meshcat_offset}")
         self.operator.validate()
@@ -225,6 +257,7 @@ class BilateralTeleopDiagram:
         plants: ``{"local": plant, "remote": plant}``.
         scene_graphs: the two SceneGraphs.
         pandas: the two :class:`~drake_teleop.models.PandaHandles`.
+        valves: per side, the list of :class:`~drake_teleop.models.ValveHandles`.
         controllers: the two :class:`CartesianImpedanceController` s.
         grippers: the two :class:`GripperController` s.
         forward_mapping, backward_mapping: the two :class:`PoseMappingSystem` s.
@@ -239,6 +272,7 @@ class BilateralTeleopDiagram:
     plants: dict
     scene_graphs: dict
     pandas: dict
+    valves: dict
     controllers: dict
     grippers: dict
     forward_mapping: PoseMappingSystem
@@ -293,10 +327,16 @@ def _add_world(
         _box_geometry(plant, cfg.table, cfg.table.name or "table")
     for i, box in enumerate(cfg.obstacles):
         _box_geometry(plant, box, box.name or f"box{i}")
+    valves = [
+        add_valve(
+            plant, name=f"{side}_{v.name or f'valve{i}'}", X_WV=v.pose.transform(), params=v.params
+        )
+        for i, v in enumerate(cfg.valves)
+    ]
     for ext in extensions:
         ext.add_to_plant(side, plant, cfg)
     plant.Finalize()
-    return plant, scene_graph, panda
+    return plant, scene_graph, panda, valves
 
 
 def MakeBilateralTeleopDiagram(
@@ -337,10 +377,14 @@ def MakeBilateralTeleopDiagram(
         systems[name] = builder.AddSystem(system)
         return system
 
-    plants, scene_graphs, pandas, controllers, grippers = {}, {}, {}, {}, {}
+    plants, scene_graphs, pandas, controllers, grippers, valves = {}, {}, {}, {}, {}, {}
     for side in SIDES:
-        plant, sg, panda = _add_world(builder, config, side, extensions)
+        plant, sg, panda, side_valves = _add_world(builder, config, side, extensions)
         plants[side], scene_graphs[side], pandas[side] = plant, sg, panda
+        valves[side] = side_valves
+        for valve in side_valves:
+            friction = add_valve_friction(builder, plant, valve)
+            systems[friction.get_name()] = friction
         systems[plant.get_name()] = plant
         systems[sg.get_name()] = sg
         cfg: SideConfig = getattr(config, side)
@@ -442,6 +486,10 @@ def MakeBilateralTeleopDiagram(
         log(plant.get_state_output_port(panda.arm), f"{side}_arm_state", config.log_period)
         log(grippers[side].GetOutputPort("width"), f"{side}_gripper_width", config.log_period)
         builder.ExportOutput(grippers[side].GetOutputPort("width"), f"{side}_gripper_width")
+        for valve in valves[side]:
+            name = plant.GetModelInstanceName(valve.instance)
+            friction = systems[f"{name}_friction"]
+            log(friction.GetOutputPort("angle"), f"{name}_angle", config.log_period)
     log(width_port, "gripper_command", config.log_period)
     if operator is not None:
         log(operator.GetOutputPort("wrench"), "operator_wrench", config.log_period)
@@ -470,6 +518,7 @@ def MakeBilateralTeleopDiagram(
         plants=plants,
         scene_graphs=scene_graphs,
         pandas=pandas,
+        valves=valves,
         controllers=controllers,
         grippers=grippers,
         forward_mapping=fwd,
@@ -562,6 +611,7 @@ __all__ = [
     "PoseConfig",
     "SceneExtension",
     "SideConfig",
+    "ValveConfig",
     "demo_script",
     "ee_pose",
     "logs_to_dict",
