@@ -1,7 +1,7 @@
 """Compiled (numba) loops of the iterative mapping: evaluation over all layers and the fit.
 
 Layer ``j`` (``j = 1..K``) is a locally weighted rotation followed by a locally weighted
-translation (paper eqs. 10-11). With ``z_0 = x``:
+translation (the paper's Section IV-A). With ``z_0 = x``:
 
     k2_j = exp(-rho2_j^2 ||z_{j-1} - c2_j||^2),   f_j = v2_j ** k2_j = exp(k2_j r_j),
     k1_j = exp(-rho1_j^2 ||z_{j-1} - c1_j||^2),   z_j = z_{j-1} + k1_j v1_j,
@@ -12,7 +12,8 @@ one with ``r_j = 0`` no rotation.
 
 All layers are packed into one ``(K, 3 D + 6)`` float64 table so that a single-pose call
 unboxes one array instead of eight: columns ``[c1 (D), v1 (D), rho1^2, c2 (D), r (3), |r|,
-rho2^2]``. Every function takes C-contiguous float64 arrays only, so each compiles once.
+rho2^2]``. Every function takes writable C-contiguous float64 arrays only, so each
+compiles once.
 """
 
 from __future__ import annotations
