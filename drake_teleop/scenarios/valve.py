@@ -453,7 +453,7 @@ class SubGoal:
         duration_s: nominal time of the (minimum-jerk) move to the target.
         position_tolerance_m, angle_tolerance_rad: "arrived" thresholds.
         timeout_s: give up waiting for arrival after this long and move on.
-        hold_s: time to stay once arrived (e.g. for the gripper to close).
+        hold_s: time to stay once arrived (e.g. for the fingers to settle on the handle).
         valve: index of the valve this step works on.
         label: ``"pregrasp"``, ``"approach"``, ``"close"``, ``"turn"``, ``"open"``,
             ``"retreat"`` or ``"home"``.
@@ -482,6 +482,9 @@ class OperatorConfig:
         grip_s: time the gripper is given to close or open.
         position_tolerance_m, angle_tolerance_rad: arrival thresholds (free moves).
         grasp_position_tolerance_m: tighter threshold before closing on the handle.
+        turn_angle_tolerance_rad: tighter angle threshold at the end of the turn (the
+            operator checks the valve reached its mark before letting go).
+        settle_s: how long the operator holds the valve at its mark before opening.
         timeout_factor: a step times out after ``timeout_factor * duration + 1 s``.
     """
 
@@ -493,6 +496,8 @@ class OperatorConfig:
     position_tolerance_m: float = 0.02
     angle_tolerance_rad: float = 0.15
     grasp_position_tolerance_m: float = 0.008
+    turn_angle_tolerance_rad: float = 0.02
+    settle_s: float = 0.4
     timeout_factor: float = 2.0
 
 
@@ -530,14 +535,14 @@ def task_script(
     turn = np.deg2rad(scene.turn_deg)
     goals: list[SubGoal] = []
 
-    def add(X, closed, dur, label, i, tol=None, hold=0.0):
+    def add(X, closed, dur, label, i, tol=None, hold=0.0, angle_tol=None):
         goals.append(
             SubGoal(
                 X,
                 closed,
                 dur * s,
                 tol or op.position_tolerance_m,
-                op.angle_tolerance_rad,
+                angle_tol or op.angle_tolerance_rad,
                 op.timeout_factor * dur * s + 1.0,
                 hold * s,
                 i,
@@ -558,7 +563,16 @@ def task_script(
             # turning the valve by +a about V's z turns G by -a about its own z.
             R = RotationMatrix.MakeZRotation(-turn * k / op.turn_steps)
             X_turned = X_WG.multiply(RigidTransform(R, np.zeros(3)))
-            add(X_turned, True, op.turn_step_s, "turn", i)
+            last = k == op.turn_steps
+            add(
+                X_turned,
+                True,
+                op.turn_step_s,
+                "turn",
+                i,
+                angle_tol=op.turn_angle_tolerance_rad if last else None,
+                hold=op.settle_s if last else 0.0,
+            )
         add(X_turned, False, op.grip_s, "open", i, hold=op.grip_s)
         add(
             X_turned.multiply(RigidTransform([0.0, 0.0, -scene.pregrasp_distance])),
@@ -613,21 +627,18 @@ GRIPPER_CLOSED_M = 0.0
 
 
 def to_waypoints(goals: list[SubGoal]) -> list:
-    """The plan as :class:`drake_teleop.systems.Waypoint` s for the ``ScriptedOperator``.
-
-    A sub-goal's hold time is added to its move duration: the operator keeps the hand
-    still at the target while the gripper closes or opens.
-    """
+    """The plan as :class:`drake_teleop.systems.Waypoint` s for the ``ScriptedOperator``."""
     from drake_teleop.systems.operator import Waypoint
 
     return [
         Waypoint(
             pose=g.X_WE,
-            duration_s=g.duration_s + g.hold_s,
+            duration_s=g.duration_s,
             gripper_width=GRIPPER_CLOSED_M if g.gripper_closed else GRIPPER_OPEN_M,
             position_tolerance=g.position_tolerance_m,
             angle_tolerance=g.angle_tolerance_rad,
             timeout_s=g.timeout_s,
+            hold_s=g.hold_s,
         )
         for g in goals
     ]

@@ -39,8 +39,8 @@ __all__ = [
     "trial_arrays",
 ]
 
-#: Gripper PD: stiff enough to pinch the bar with ~12 N per finger (kp * half the bar).
-GRIPPER_KP = 1000.0
+#: Gripper PD: pinches the 25 mm bar with ~37 N per finger (kp * half the bar width).
+GRIPPER_KP = 3000.0
 GRIPPER_KD = 10.0
 
 #: Colour of the blocks the valves stand on.
