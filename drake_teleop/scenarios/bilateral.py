@@ -39,6 +39,7 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Ze
 from drake_teleop.mappings.base import Mapping
 from drake_teleop.models import (
     PANDA_FINGER_FORCE_MAX,
+    PANDA_FINGER_MAX,
     PANDA_Q_HOME,
     PandaHandles,
     ValveParams,
@@ -54,6 +55,7 @@ from drake_teleop.systems import (
     ScriptedOperator,
     Waypoint,
 )
+from drake_teleop.systems.operator import GRIPPER_OPEN_WIDTH
 from drake_teleop.systems.valve import add_valve_friction
 
 SIDES = ("local", "remote")
@@ -322,7 +324,11 @@ def _add_world(
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     plant.set_name(f"{side}_plant")
     scene_graph.set_name(f"{side}_scene_graph")
-    panda = add_panda(plant, name_prefix=side, X_WB=cfg.base.transform(), q0=cfg.q0)
+    # Fingers start where the initial gripper command holds them.
+    finger = min(max(0.5 * config.operator.initial_gripper_width, 0.0), PANDA_FINGER_MAX)
+    panda = add_panda(
+        plant, name_prefix=side, X_WB=cfg.base.transform(), q0=[*cfg.q0, finger, finger]
+    )
     if cfg.table is not None:
         _box_geometry(plant, cfg.table, cfg.table.name or "table")
     for i, box in enumerate(cfg.obstacles):
@@ -582,7 +588,7 @@ def demo_script(
                 Waypoint(
                     X,
                     duration_s=segment_s,
-                    gripper_width=0.02 if (k + c) % 2 else 0.08,
+                    gripper_width=0.02 if (k + c) % 2 else GRIPPER_OPEN_WIDTH,
                     position_tolerance=0.02,
                     angle_tolerance=0.15,
                     timeout_s=1.0,
@@ -592,7 +598,7 @@ def demo_script(
         Waypoint(
             X0,
             duration_s=segment_s,
-            gripper_width=0.08,
+            gripper_width=GRIPPER_OPEN_WIDTH,
             position_tolerance=0.02,
             angle_tolerance=0.15,
             timeout_s=1.0,

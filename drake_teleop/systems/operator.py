@@ -22,6 +22,10 @@ from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from drake_teleop.mappings import quaternion as quat
 
+#: The "open" gripper command (m): 2 mm short of the Panda hand's 80 mm, because fingers
+#: resting on their joint limits make Drake's SAP solver about twice as slow per step.
+GRIPPER_OPEN_WIDTH = 0.076
+
 
 @dataclass
 class Waypoint:
@@ -41,7 +45,7 @@ class Waypoint:
 
     pose: object
     duration_s: float = 2.0
-    gripper_width: float = 0.08
+    gripper_width: float = GRIPPER_OPEN_WIDTH
     position_tolerance: float = 0.01
     angle_tolerance: float = 0.1
     timeout_s: float = 5.0
@@ -70,7 +74,7 @@ class OperatorParams:
     max_force: float = 30.0
     max_torque: float = 3.0
     update_period: float = 0.01
-    initial_gripper_width: float = 0.08
+    initial_gripper_width: float = GRIPPER_OPEN_WIDTH
 
     def validate(self) -> None:
         for name in (
