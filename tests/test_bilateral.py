@@ -227,3 +227,21 @@ def test_valves_and_extensions_are_added_and_logged():
     angle = logs["remote_valve0_angle"][:, 0]
     # Friction holds the untouched valve where it was put.
     assert angle[-1] == pytest.approx(0.3, abs=1e-3)
+
+
+def test_bilateral_command_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
+    import json
+
+    from drake_teleop.cli import main
+
+    out = tmp_path / "run"
+    assert main(["bilateral", "--duration", "0.3", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "real-time factor" in printed
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["simulated_s"] == 0.3 and summary["real_time_factor"] > 0
+    assert summary["mapping_evaluations"] >= 60  # two mappings at 100 Hz for 0.3 s
+    for name in ("ee_trajectories.png", "operator_force.png"):
+        assert (out / name).stat().st_size > 1000
+    with pytest.raises(FileExistsError, match="--force"):
+        main(["bilateral", "--duration", "0.3", "--out", str(out)])

@@ -367,7 +367,9 @@ def MakeBilateralTeleopDiagram(
         extensions: hooks that add more to each world (e.g. valves).
 
     Returns:
-        The diagram and its handles.
+        The diagram and its handles. Simulate with ``handles.create_simulator()``, or call
+        ``handles.initialize_holds(context)`` on a context of your own before simulating:
+        Drake's holds otherwise start at zero, a bogus first reference.
 
     Raises:
         ValueError: a bad config or a mapping that is not 3D.
