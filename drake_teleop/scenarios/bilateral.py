@@ -457,7 +457,12 @@ def MakeBilateralTeleopDiagram(
         )
         width_port = operator.GetOutputPort("gripper_width")
         systems["gripper_command_source"] = operator
-        builder.ExportOutput(operator.GetOutputPort("wrench"), "operator_wrench")
+        for port, name in (
+            ("wrench", "operator_wrench"),
+            ("waypoint_index", "operator_waypoint"),
+            ("done", "operator_done"),
+        ):
+            builder.ExportOutput(operator.GetOutputPort(port), name)
     else:
         builder.ExportInput(
             plants["local"].get_applied_spatial_force_input_port(), "local_applied_spatial_force"
@@ -499,6 +504,7 @@ def MakeBilateralTeleopDiagram(
             friction = systems[f"{name}_friction"]
             log(friction.GetOutputPort("angle"), f"{name}_angle", config.log_period)
     log(width_port, "gripper_command", config.log_period)
+    builder.ExportOutput(width_port, "gripper_command")
     if operator is not None:
         log(operator.GetOutputPort("wrench"), "operator_wrench", config.log_period)
         log(operator.GetOutputPort("hand_target"), "operator_hand_target", config.log_period)

@@ -290,6 +290,9 @@ class ScriptedOperator(LeafSystem):
         self.num_waypoints = len(script)
         self._body_index = end_effector_frame.body().index()
         self._p_BoEo_B = end_effector_frame.GetFixedPoseInBodyFrame().translation().copy()
+        self._force = ExternallyAppliedSpatialForce()
+        self._force.body_index = self._body_index
+        self._force.p_BoBq_B = self._p_BoEo_B
 
         self._pose_in = self.DeclareVectorInputPort("ee_pose", 7)
         self._vel_in = self.DeclareVectorInputPort("ee_velocity", 6)
@@ -431,9 +434,8 @@ class ScriptedOperator(LeafSystem):
 
     def _calc_applied_force(self, context, output) -> None:
         w = self._wrench.Eval(context)
-        force = ExternallyAppliedSpatialForce()
-        force.body_index = self._body_index
-        force.p_BoBq_B = self._p_BoEo_B
+        # set_value copies, so one template object serves every step.
+        force = self._force
         force.F_Bq_W = SpatialForce(w[:3], w[3:])
         output.set_value([force])
 
