@@ -106,6 +106,9 @@ def summarize(method: str, trials: list[dict]) -> dict:
         "remote_valve_angles_deg": [r["remote_valve_angles_deg"] for r in trials],
         "local_valve_angles_deg": [r["local_valve_angles_deg"] for r in trials],
         "success_rate": float(np.mean([r["all_remote_turned"] for r in trials])),
+        "worst_remote_angle_deg": float(
+            min(r["remote_valve_angles_deg"][i] for r in trials for i in r["task_valves"])
+        ),
         "valve_success_rate": float(
             np.mean([a >= SUCCESS_ANGLE_DEG for r in trials for a in r["remote_valve_angles_deg"]])
         ),

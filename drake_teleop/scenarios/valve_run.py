@@ -457,7 +457,7 @@ def run_experiment(
             info = {**info, "fit_wall_s": time.perf_counter() - t0}
 
             def prog(t, t_max, method=method, k=k):
-                bar.set_postfix_str(f"{method} {k + 1}/{trials}: t = {t:5.1f} s")
+                bar.set_postfix_str(f"{method} {k + 1}/{trials}: t = {t:5.1f} s", refresh=False)
 
             if mc is not None:
                 mc.Delete()
