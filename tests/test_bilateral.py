@@ -176,6 +176,7 @@ def test_config_yaml_round_trip_and_validation():
 
     config.local.valves = [ValveConfig(pose=PoseConfig(xyz=[0.6, 0.0, 0.2]), name="v")]
     config.local.valves[0].params.friction_torque = 0.5
+    config.local.with_table = False
     text = yaml_dump_typed(config)
     back = yaml_load_typed(schema=BilateralTeleopConfig, data=text)
     assert back == config

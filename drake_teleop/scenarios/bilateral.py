@@ -146,7 +146,9 @@ class SideConfig:
         joint_damping: viscous joint damping (Nm s/rad) standing in for the Panda's joint
             friction (see :class:`CartesianImpedanceController`); 0 is the paper's law.
         gripper: finger PD gains.
-        table: the table the Panda stands on (``None`` for none).
+        table: the table the Panda stands on.
+        with_table: add the table (a flag rather than ``table: None``, because Drake's
+            YAML dump omits ``None`` fields, which would bring the default table back).
         obstacles: further boxes welded to the world (e.g. to block the robot in tests).
         valves: valves in this world; each gets a :class:`ValveFriction` and its angle is
             logged as ``<side>_<name>_angle``.
@@ -159,7 +161,8 @@ class SideConfig:
     nullspace_stiffness: float = 2.0
     joint_damping: float = 1.0
     gripper: GripperConfig = field(default_factory=GripperConfig)
-    table: BoxConfig | None = field(default_factory=_default_table)
+    table: BoxConfig = field(default_factory=_default_table)
+    with_table: bool = True
     obstacles: list[BoxConfig] = field(default_factory=list)
     valves: list[ValveConfig] = field(default_factory=list)
 
@@ -217,7 +220,7 @@ class BilateralTeleopConfig:
                 raise ValueError(f"{side}.gain_scale must be > 0, got {s.gain_scale}")
             s.gains.validate()
             s.base.transform()
-            for i, box in enumerate(s.obstacles + ([s.table] if s.table else [])):
+            for i, box in enumerate(s.obstacles + ([s.table] if s.with_table else [])):
                 if len(box.size) != 3 or min(box.size) <= 0:
                     raise ValueError(
                         f"{side} box {box.name or i} needs 3 positive sizes, got {box.size}"
@@ -329,7 +332,7 @@ def _add_world(
     panda = add_panda(
         plant, name_prefix=side, X_WB=cfg.base.transform(), q0=[*cfg.q0, finger, finger]
     )
-    if cfg.table is not None:
+    if cfg.with_table:
         _box_geometry(plant, cfg.table, cfg.table.name or "table")
     for i, box in enumerate(cfg.obstacles):
         _box_geometry(plant, box, box.name or f"box{i}")
