@@ -233,6 +233,9 @@ def test_scripted_operator_saturates_and_times_out_when_held():
         assert np.linalg.norm(wrench[3:]) <= 5.0 + 1e-9
         assert np.linalg.norm(wrench[:3]) <= 0.5 + 1e-9
     assert peak == pytest.approx(5.0)
+    # The motion took 0.2 s, but the operator waits for arrival (up to 0.3 s more).
+    sim.AdvanceTo(0.45)
+    assert op.waypoint_index(op_ctx) == 0 and not op.is_done(op_ctx)
     sim.AdvanceTo(0.8)
     # The body (m = 2 kg, a <= 2.5 m/s^2) cannot reach 2 m in 0.8 s: the waypoint times out.
     assert op.is_done(op_ctx) and op.timeouts(op_ctx) == 1
