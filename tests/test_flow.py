@@ -124,10 +124,11 @@ def test_backward_is_exact_inverse(dim):
     assert quat.angle(Qb, Q).max() < 1e-7
 
 
+@pytest.mark.parametrize("n", [10_000, 20])  # vectorised and compiled evaluation
 @pytest.mark.parametrize("dim", [2, 3])
-def test_numpy_path_equals_torch_model(dim, toy_fit):
+def test_fast_path_equals_torch_model(dim, n, toy_fit):
     m = toy_fit[2] if dim == 2 else random_flow(3, seed=5)
-    X = points(dim, 10_000, seed=6)
+    X = points(dim, n, seed=6)
     p2, g = m._pose(X)
     with torch.no_grad():
         pt = m.torch_forward(torch.tensor(X)).numpy()
@@ -266,3 +267,40 @@ def test_planar_outputs_stay_planar(toy_fit):
         warnings.simplefilter("error")
         _, w2 = m.forward_velocity(X, q2, np.ones((100, 2)), np.zeros((100, 3)))
     assert np.abs(w2[:, :2]).max() == 0.0
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_compiled_and_vectorised_paths_agree(dim):
+    """Small batches run compiled per-point loops, large ones NumPy array ops."""
+    m = random_flow(dim, seed=50 + dim, scale=1.5)
+    rng = np.random.default_rng(9)
+    X = points(dim, 150, seed=9)
+    Q = (
+        quat.normalize(rng.normal(size=(150, 4)))
+        if dim == 3
+        else quat.from_yaw(rng.normal(size=150))
+    )
+    v = rng.normal(size=(150, dim))
+    w = np.zeros((150, 3))
+    w[:, 2] = 1.0
+
+    def everything():
+        X2, Q2 = m.forward(X, Q)
+        return [
+            X2,
+            Q2,
+            *m.backward(X2, Q2),
+            m.jacobian(X),
+            *m._derivatives(X)[2:],
+            *m.forward_velocity(X, Q, v, w),
+            *m.backward_velocity(X2, Q2, v, w),
+        ]
+
+    m.compiled_batch_limit = 10**9
+    compiled = everything()
+    m.compiled_batch_limit = 0
+    vectorised = everything()
+    # Same maths in another summation order; the strongly non-linear random weights amplify
+    # rounding in the inverse to ~1e-11.
+    for a, b in zip(compiled, vectorised, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-10)

@@ -35,8 +35,10 @@ trainable. Why it trains in seconds rather than the paper's hours:
   millimetres off;
 * float64 throughout (the networks are tiny, so it costs little and the polish needs it).
 
-Evaluation uses the weights copied into NumPy arrays (no autograd); ``torch`` is imported
-only to fit.
+Evaluation uses the weights copied into one NumPy vector and numba-compiled loops
+(``_flow_kernels``), no autograd; ``torch`` is imported only to fit. The NumPy/torch
+functions ``_flow`` and ``_mlp`` below are the same maths written with array ops: training
+runs them under torch, and the tests hold the compiled path to them.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ import warnings
 
 import numpy as np
 
+from drake_teleop.mappings import _flow_kernels as _kernels
 from drake_teleop.mappings import quaternion as quat
 from drake_teleop.mappings.base import (
     FitReport,
@@ -215,6 +218,7 @@ class FlowMapping(Mapping):
         self._alpha = float(alpha)
         self._S = float(scale_bound)
         self._check()
+        self._packed = _kernels.pack(self._couplings + [self._orientation])
 
     def _check(self):
         D = self._dim
@@ -252,29 +256,106 @@ class FlowMapping(Mapping):
     def _normalise(self, p):
         return (p - self._center) / self._spread
 
+    #: Batches up to this size use the compiled per-point loops (no per-array-op overhead);
+    #: larger ones the vectorised NumPy ops, which are faster per point there.
+    compiled_batch_limit = 64
+
+    # The compiled kernels take C-contiguous float64 arrays only, so each compiles once.
+    def _nb_flow(self, xn, tangent=None):
+        M, D = xn.shape
+        if M > self.compiled_batch_limit:
+            if tangent is None:
+                return _flow(np, self._couplings, self._S, xn), None
+            return _flow(np, self._couplings, self._S, xn, tangent=tangent)
+        T = np.zeros((M, D, 0)) if tangent is None else np.ascontiguousarray(tangent, float)
+        Y = np.empty((M, D))
+        TY = np.empty((M, D, T.shape[2]))
+        flat, wo, bo, nin, nout, lstart, maxw = self._packed
+        _kernels.flow_forward(
+            flat,
+            wo,
+            bo,
+            nin,
+            nout,
+            lstart,
+            len(self._couplings),
+            self._S,
+            maxw,
+            np.ascontiguousarray(xn, float),
+            T,
+            Y,
+            TY,
+        )
+        return Y, TY
+
+    def _nb_flow_inverse(self, y):
+        if len(y) > self.compiled_batch_limit:
+            return _flow_inverse(np, self._couplings, self._S, y)
+        X = np.empty(y.shape)
+        flat, wo, bo, nin, nout, lstart, maxw = self._packed
+        _kernels.flow_inverse(
+            flat,
+            wo,
+            bo,
+            nin,
+            nout,
+            lstart,
+            len(self._couplings),
+            self._S,
+            maxw,
+            np.ascontiguousarray(y, float),
+            X,
+        )
+        return X
+
     def _rotvec(self, xn, tangent=None):
-        """``rho = pi/2 r`` as (M, 3) (and d rho / d x_n (M, 3, D))."""
-        r, T = _mlp(np, self._orientation, xn, tangent)
+        """``rho = pi/2 r`` as (M, 3) (and d rho / d x_n (M, 3, k) for a tangent (M, D, k))."""
+        M, D = xn.shape
+        if M > self.compiled_batch_limit:
+            R, TR = _mlp(np, self._orientation, xn, tangent)
+            k = 0 if tangent is None else tangent.shape[2]
+        else:
+            T = np.zeros((M, D, 0)) if tangent is None else np.ascontiguousarray(tangent, float)
+            k = T.shape[2]
+            n_out = 1 if D == 2 else 3
+            R = np.empty((M, n_out))
+            TR = np.empty((M, n_out, k))
+            flat, wo, bo, nin, nout, lstart, maxw = self._packed
+            K = len(self._couplings)
+            _kernels.mlp_batch(
+                flat,
+                wo,
+                bo,
+                nin,
+                nout,
+                lstart[K],
+                lstart[K + 1],
+                maxw,
+                np.ascontiguousarray(xn, float),
+                T,
+                R,
+                TR,
+            )
         half_pi = 0.5 * np.pi
-        if self._dim == 2:
-            rho = np.zeros((len(xn), 3))
-            rho[:, 2] = half_pi * r[:, 0]
-            if T is None:
+        if D == 2:
+            rho = np.zeros((M, 3))
+            rho[:, 2] = half_pi * R[:, 0]
+            if tangent is None:
                 return rho, None
-            dR = np.zeros((len(xn), 3, 2))
-            dR[:, 2, :] = half_pi * T[:, 0, :]
+            dR = np.zeros((M, 3, k))
+            dR[:, 2, :] = half_pi * TR[:, 0, :]
             return rho, dR
-        return half_pi * r, None if T is None else half_pi * T
+        return half_pi * R, None if tangent is None else half_pi * TR
 
     def _pose(self, p):
         xn = self._normalise(p)
-        y = _flow(np, self._couplings, self._S, xn)
+        y, _ = self._nb_flow(xn)
         rho, _ = self._rotvec(xn)
         return y * self._spread + self._center + self._offset, quat.exp(rho)
 
     def _inverse_pose(self, p2):
         y = (p2 - self._center - self._offset) / self._spread
-        xn = _flow_inverse(np, self._couplings, self._S, y)
+        xn = self._nb_flow_inverse(y)
         rho, _ = self._rotvec(xn)
         return xn * self._spread + self._center, quat.exp(rho)
 
@@ -293,17 +374,17 @@ class FlowMapping(Mapping):
 
     def _derivatives(self, p):
         xn = self._normalise(p)
-        y, J = _flow(np, self._couplings, self._S, xn, with_jac=True)
         M, D = p.shape
-        T0 = np.broadcast_to(np.eye(D) / self._spread, (M, D, D))
-        rho, drho = self._rotvec(xn, T0)
+        eye = np.repeat(np.eye(D)[None], M, 0)
+        y, J = self._nb_flow(xn, eye)
+        rho, drho = self._rotvec(xn, eye / self._spread)
         W = self._angular_map(rho, drho)
         return y * self._spread + self._center + self._offset, quat.exp(rho), J, W
 
     def _forward_velocity(self, p, v, w):
         xn = self._normalise(p)
         # v enters the networks as d x_n / dt = v / sigma; the flow's output is scaled back.
-        _, Jv = _flow(np, self._couplings, self._S, xn, tangent=v[:, :, None])
+        _, Jv = self._nb_flow(xn, v[:, :, None])
         rho, drho = self._rotvec(xn, v[:, :, None] / self._spread)
         Wv = self._angular_map(rho, drho)[:, :, 0]
         return Jv[:, :, 0], quat.rotate(quat.exp(rho), w) + Wv

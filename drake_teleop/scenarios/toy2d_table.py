@@ -44,6 +44,7 @@ class Row:
     position_error_m: float
     orientation_error_rad: float
     converged: bool
+    batch: dict | None = None
 
     def to_dict(self):
         d = asdict(self)
@@ -109,6 +110,32 @@ def single_pose_times(mapping: Mapping, repeats: int = 500, seed: int = 0) -> di
             call(i)
             ts[i] = time.perf_counter() - t0
         out[name] = float(np.median(ts) * 1e3)
+    return out
+
+
+def batch_rates(mapping: Mapping, n: int = 10_000, seed: int = 0) -> dict[str, float]:
+    """Poses per second of ``forward``, ``backward`` and ``forward_velocity`` on one batch of
+    ``n`` poses (best of three calls)."""
+    rng = np.random.default_rng(seed)
+    P = rng.uniform(0.0, 1.0, (n, 2))
+    yaw = rng.uniform(-np.pi, np.pi, n)
+    Q = np.stack([np.cos(yaw / 2), 0 * yaw, 0 * yaw, np.sin(yaw / 2)], 1)
+    V = rng.normal(size=(n, 2))
+    W = np.zeros((n, 3))
+    P2, Q2 = mapping.forward(P, Q)
+    calls = {
+        "forward_per_s": lambda: mapping.forward(P, Q),
+        "backward_per_s": lambda: mapping.backward(P2, Q2),
+        "velocity_per_s": lambda: mapping.forward_velocity(P, Q, V, W),
+    }
+    out = {}
+    for name, call in calls.items():
+        best = np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            call()
+            best = min(best, time.perf_counter() - t0)
+        out[name] = n / best
     return out
 
 
