@@ -19,6 +19,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import QueryObject, Role
+from pydrake.systems.framework import LeafSystem
 
 from drake_teleop.scenarios import valve as V
 from drake_teleop.scenarios.bilateral import SceneExtension
@@ -51,7 +54,8 @@ class ValveExtension(SceneExtension):
     """Adds a side's block and valves to its plant, and their friction and angle loggers.
 
     With ``local_valves=False`` (the direct baseline) the local side gets neither block
-    nor valves, as the paper removed them.
+    nor valves, as the paper removed them. With an ``animation`` (a ``MeshcatAnimation``)
+    it also adds a :class:`ReplayRecorder` of both worlds.
 
     Attributes:
         valves: ``{"local": [ValveHandles], "remote": [...]}``.
@@ -65,6 +69,7 @@ class ValveExtension(SceneExtension):
         local_valves: bool = True,
         friction_scale: float = 1.0,
         log_period: float = 0.01,
+        animation=None,
     ):
         if not np.isfinite(friction_scale) or friction_scale < 0:
             raise ValueError(f"friction_scale must be >= 0, got {friction_scale}")
@@ -74,6 +79,8 @@ class ValveExtension(SceneExtension):
             scene.valve, friction_torque=scene.valve.friction_torque * friction_scale
         )
         self.log_period = log_period
+        self.animation = animation
+        self.recorder = None
         self.valves: dict[str, list] = {"local": [], "remote": []}
         self.frictions: dict[str, list] = {"local": [], "remote": []}
 
@@ -123,6 +130,15 @@ class ValveExtension(SceneExtension):
             )
             logger.set_name(f"{side}_valve{i}_logger")
             loggers[f"{side}_valve{i}_state"] = logger
+        if side == "remote" and self.animation is not None:
+            graphs = {s.get_name(): s for s in builder.GetSystems()}
+            self.recorder = builder.AddSystem(ReplayRecorder(self.animation))
+            self.recorder.set_name("replay_recorder")
+            for k in ("local", "remote"):
+                builder.Connect(
+                    graphs[f"{k}_scene_graph"].get_query_output_port(),
+                    self.recorder.GetInputPort(f"{k}_query"),
+                )
 
 
 def remote_start_configuration(config, mapping, X_WE_local):
@@ -284,8 +300,16 @@ def run_trial(
         t0 = time.perf_counter()
         mapping, fit_info = V.fit_mapping(method, sc, cache_dir=None if use_cache else False)
         fit_info = {**fit_info, "fit_wall_s": time.perf_counter() - t0}
+    animation = None
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatAnimation
+
+        animation = MeshcatAnimation(frames_per_second=25)
     ext = ValveExtension(
-        sc, local_valves=method != "direct", friction_scale=trial.valve_friction_scale
+        sc,
+        local_valves=method != "direct",
+        friction_scale=trial.valve_friction_scale,
+        animation=animation,
     )
     config, X_WE0 = make_config(sc, method, mapping, trial)
     goals = V.task_script(
@@ -302,9 +326,6 @@ def run_trial(
     handles = MakeBilateralTeleopDiagram(
         config, mapping, script=script, meshcat=meshcat, extensions=[ext]
     )
-    recorder = None
-    if meshcat is not None:
-        recorder = _start_recording(handles)
     sim = handles.create_simulator()
     ctx = sim.get_mutable_context()
     op = handles.operator
@@ -319,8 +340,11 @@ def run_trial(
     t_done = ctx.get_time()
     # A second after the script, so the logs show the valves at rest after release.
     sim.AdvanceTo(t_done + 0.5)
-    if recorder is not None:
-        _finish_recording(handles, recorder, meshcat, replay_html)
+    if animation is not None:
+        _check_replay_paths(meshcat, ext.recorder, ext.recorder.GetMyContextFromRoot(ctx))
+        meshcat.SetAnimation(animation)
+        if replay_html is not None:
+            Path(replay_html).write_text(meshcat.StaticHtml())
     logs = logs_to_dict(handles, ctx)
     arrays = trial_arrays(logs, ext, sc, method)
     metrics = trial_metrics(arrays, t_end=t_done, valves=valves)
@@ -365,27 +389,79 @@ def _fit_summary(mapping, info) -> dict:
 # Meshcat replay of both worlds in one animation
 
 
-def _start_recording(handles):
-    """Both visualizers record; their animations are merged into one for the replay."""
-    vis = [s for s in handles.diagram.GetSystems() if type(s).__name__ == "MeshcatVisualizer"]
-    for v in vis:
-        v.StartRecording(set_transforms_while_recording=True)
-    return vis
+class ReplayRecorder(LeafSystem):
+    """Records both worlds' illustration frames into one ``MeshcatAnimation``.
+
+    Drake's ``MeshcatVisualizer`` keeps one animation per visualizer and publishing a
+    recording replaces the previous one, so two worlds cannot share a replay that way.
+    This system writes the poses of both scene graphs' frames under the paths the
+    visualizers draw them at (``drake/<side>/<frame name with '::' as '/'>``).
+
+    .. pydrake_system::
+
+        name: ReplayRecorder
+        input_ports:
+        - local_query
+        - remote_query
+
+    Ports:
+        local_query, remote_query: the two SceneGraphs' query objects.
+
+    Args:
+        animation: the ``MeshcatAnimation`` to fill.
+        period: recording period (s); default one animation frame.
+    """
+
+    def __init__(self, animation, period: float | None = None):
+        super().__init__()
+        self._animation = animation
+        self._ports = {
+            side: self.DeclareAbstractInputPort(f"{side}_query", _query_value())
+            for side in ("local", "remote")
+        }
+        self._frames: dict[str, list] | None = None
+        period = period or 1.0 / animation.frames_per_second()
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._record)
+
+    def paths(self, context) -> list[str]:
+        """The Meshcat paths this recorder animates."""
+        self._collect(context)
+        return [p for frames in self._frames.values() for _, p in frames]
+
+    def _collect(self, context):
+        if self._frames is not None:
+            return
+        self._frames = {}
+        for side, port in self._ports.items():
+            inspector = port.Eval(context).inspector()
+            world = inspector.world_frame_id()
+            self._frames[side] = [
+                (f, f"drake/{side}/" + inspector.GetName(f).replace("::", "/"))
+                for f in inspector.GetAllFrameIds()
+                if f != world and inspector.NumGeometriesForFrameWithRole(f, Role.kIllustration)
+            ]
+
+    def _record(self, context):
+        self._collect(context)
+        k = self._animation.frame(context.get_time())
+        for side, port in self._ports.items():
+            query = port.Eval(context)
+            for frame_id, path in self._frames[side]:
+                self._animation.SetTransform(k, path, query.GetPoseInWorld(frame_id))
 
 
-def _finish_recording(handles, visualizers, meshcat, path) -> None:
-    # Each MeshcatVisualizer keeps its own animation and publishing one replaces the other,
-    # so the remote visualizer's frames are replayed into the local one's animation.
-    for v in visualizers:
-        v.StopRecording()
-    if not visualizers:
-        return
-    visualizers[0].PublishRecording()
-    if len(visualizers) > 1:
-        for v in visualizers[1:]:
-            v.PublishRecording()
-    if path is not None:
-        Path(path).write_text(meshcat.StaticHtml())
+def _check_replay_paths(meshcat, recorder, context) -> None:
+    # The recorder mirrors MeshcatVisualizer's path scheme; a Drake that names paths
+    # differently would give a replay of motionless robots, so say so instead.
+    missing = [p for p in recorder.paths(context) if not meshcat.HasPath(p)]
+    if missing:
+        raise RuntimeError(
+            f"replay paths not in Meshcat (Drake changed its naming?): {missing[:3]}"
+        )
+
+
+def _query_value():
+    return AbstractValue.Make(QueryObject())
 
 
 # ----------------------------------------------------------------------------------------
