@@ -15,6 +15,7 @@ NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
 
 NOTEBOOKS = [
     "toy_2d.ipynb",
+    "valve_teleop.ipynb",
 ]
 
 

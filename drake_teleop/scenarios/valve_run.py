@@ -532,8 +532,14 @@ def run_experiment(
             mapping, info = V.fit_mapping(method, sc, cache_dir=None if use_cache else False)
             info = {**info, "fit_wall_s": time.perf_counter() - t0}
 
-            def prog(t, t_max, method=method, k=k):
-                bar.set_postfix_str(f"{method} {k + 1}/{trials}: t = {t:5.1f} s", refresh=False)
+            last = [0.0]
+
+            def prog(t, t_max, method=method, k=k, last=last):
+                # Redraw at most twice a second: a postfix refresh costs a terminal write.
+                now = time.perf_counter()
+                if now - last[0] > 0.5:
+                    last[0] = now
+                    bar.set_postfix_str(f"{method} {k + 1}/{trials}: t = {t:5.1f} s")
 
             if mc is not None:
                 mc.Delete()
