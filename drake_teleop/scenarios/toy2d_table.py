@@ -27,6 +27,8 @@ PAPER_TABLE_I = {
     },
 }
 
+BATCH_KEYS = ("forward_per_s", "backward_per_s", "velocity_per_s")
+
 METHOD_LABELS = {"iterative": "Iterative", "flow": "NN-based"}
 
 
@@ -166,6 +168,7 @@ def measure(
         r.position_error_m,
         r.orientation_error_rad,
         bool(r.converged),
+        batch_rates(m),
     )
     return row, m
 
@@ -174,9 +177,9 @@ def format_table(rows: list[Row]) -> str:
     """Markdown table: measured values beside the paper's (in parentheses)."""
     head = (
         "| method | N_s | train (s) | forward (ms) | backward (ms) | velocity (ms) | "
-        "pos. err (mm) | ori. err (rad) | converged |"
+        "pos. err (mm) | ori. err (rad) | converged | 10k batch fwd / bwd / vel (poses/s) |"
     )
-    lines = [head, "|" + "---|" * 9]
+    lines = [head, "|" + "---|" * 10]
     for r in rows:
         p = PAPER_TABLE_I.get(r.method, {}).get(r.ns, {})
 
@@ -189,7 +192,9 @@ def format_table(rows: list[Row]) -> str:
             f"{cell(r.train_s, 'train_s', '.3g')} | {cell(r.forward_ms, 'forward_ms', '.3f')} | "
             f"{cell(r.backward_ms, 'backward_ms', '.3f')} | "
             f"{cell(r.velocity_ms, 'velocity_ms', '.3f')} | {r.position_error_m * 1e3:.3f} | "
-            f"{r.orientation_error_rad:.4f} | {'yes' if r.converged else 'NO'} |"
+            f"{r.orientation_error_rad:.4f} | {'yes' if r.converged else 'NO'} | "
+            + (" / ".join(f"{r.batch[k]:.3g}" for k in BATCH_KEYS) if r.batch else "")
+            + " |"
         )
     lines.append("")
     lines.append(

@@ -1,0 +1,69 @@
+"""``drake-teleop toy2d``: writes the table, results, mappings and Fig. 4; never overwrites."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from drake_teleop.cli import main
+from drake_teleop.mappings import load_mapping
+from drake_teleop.scenarios.toy2d import toy_poses
+
+
+def test_toy2d_fast_run_writes_everything_and_refuses_to_overwrite(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert (
+        main(
+            [
+                "toy2d",
+                "--fast",
+                "--out",
+                str(out),
+                "--repeats",
+                "20",
+                "--coupling-layers",
+                "4",
+                "--hidden-units",
+                "16",
+            ]
+        )
+        == 0
+    )
+    printed = capsys.readouterr().out
+    assert "| NN-based | 1 |" in printed and "(1500)" in printed  # beside the paper's value
+    results = json.loads((out / "results.json").read_text())
+    rows = {r["method"]: r for r in results["rows"]}
+    assert set(rows) == {"iterative", "flow"}
+    for r in rows.values():
+        assert r["ns"] == 1 and r["converged"]
+        assert r["position_error_m"] <= 1e-3 and r["orientation_error_rad"] <= 0.025
+        assert r["forward_ms"] > 0 and r["batch"]["forward_per_s"] > 0
+    assert rows["flow"]["paper"]["train_s"] == 1.5e3
+    png = (out / "fig4.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+    # The saved mapping is the one in the table: it meets the tolerance on the scene.
+    local, remote, _ = toy_poses(1)
+    m = load_mapping(out / "flow_ns1.npz")
+    p2, _ = m.forward(local.positions, local.quaternions)
+    assert np.linalg.norm(p2 - remote.positions, axis=1).mean() <= 1e-3
+    before = (out / "results.json").read_bytes()
+    with pytest.raises(SystemExit, match="not empty"):
+        main(["toy2d", "--fast", "--out", str(out)])
+    assert (out / "results.json").read_bytes() == before
+
+
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["--ns", "0"], "--ns"),
+        (["--max-seconds", "0"], "--max-seconds"),
+        (["--coupling-layers", "0"], "--coupling-layers"),
+    ],
+)
+def test_toy2d_rejects_bad_options_before_work(tmp_path, args, match):
+    out = tmp_path / "never"
+    with pytest.raises(SystemExit, match=match):
+        main(["toy2d", "--out", str(out), *args])
+    assert not out.exists()
