@@ -246,3 +246,18 @@ def test_bilateral_command_writes_outputs_and_refuses_to_overwrite(tmp_path, cap
         assert (out / name).stat().st_size > 1000
     with pytest.raises(FileExistsError, match="--force"):
         main(["bilateral", "--duration", "0.3", "--out", str(out)])
+
+
+def test_meshcat_shows_both_worlds():
+    from pydrake.geometry import Meshcat
+
+    meshcat = Meshcat()
+    handles = MakeBilateralTeleopDiagram(BilateralTeleopConfig(), IDENTITY, meshcat=meshcat)
+    sim = handles.create_simulator()
+    sim.AdvanceTo(0.05)
+    # Paths are relative to Meshcat's /drake root; valve_run's replay recorder relies on
+    # these prefixes.
+    for side in ("local", "remote"):
+        assert meshcat.HasPath(f"drake/{side}/{side}/panda"), side  # <prefix>/<model>
+    names = [s.get_name() for s in handles.diagram.GetSystems()]
+    assert sum("meshcat_visualizer" in n for n in names) == 2

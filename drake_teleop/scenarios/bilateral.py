@@ -366,7 +366,9 @@ def MakeBilateralTeleopDiagram(
             operator (the local plant's applied-force input is then exported as
             ``local_applied_spatial_force`` and the gripper command is constant).
         meshcat: if given, both worlds are drawn, the remote one offset by
-            ``config.meshcat_offset`` (Meshcat paths ``/drake/local``, ``/drake/remote``).
+            ``config.meshcat_offset``
+            (visualizer prefixes ``drake/local`` and ``drake/remote``, relative to
+            Meshcat's ``/drake`` root).
         extensions: hooks that add more to each world (e.g. valves).
 
     Returns:
