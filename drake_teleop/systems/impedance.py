@@ -10,8 +10,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.multibody.tree import Frame, JacobianWrtVariable, ModelInstanceIndex
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
-#: Franka Emika Panda joint torque limits (Nm), used where the model has none.
-PANDA_TORQUE_LIMITS = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
+from drake_teleop.models import PANDA_TAU_MAX
 
 
 @dataclass
@@ -131,7 +130,8 @@ class CartesianImpedanceController(LeafSystem):
         joint_damping: viscous joint damping ``D_j`` (Nm s/rad), *not* projected:
             ``tau -= D_j dtheta``. It stands in for the real Panda's joint friction, which
             our model lacks; with the paper's ``K_vr = 2`` and no friction the end effector's
-            tilt mode is lightly damped (damping ratio about 0.3, period about 1.4 s).
+            tilt mode rings (period about 1.4 s, decaying only about 3x per period), and
+            an 8 cm step is still 3 mm off after 2 s; 1 Nm s/rad settles it to 0.1 mm.
             0 (the default) is the paper's law exactly.
         q_nominal: posture the null-space spring pulls to; default the arm's default
             positions in ``plant``.
@@ -184,7 +184,7 @@ class CartesianImpedanceController(LeafSystem):
             lim = []
             for k, a in enumerate(actuators):
                 e = a.effort_limit()
-                lim.append(e if np.isfinite(e) else PANDA_TORQUE_LIMITS[min(k, 6)])
+                lim.append(e if np.isfinite(e) else PANDA_TAU_MAX[min(k, 6)])
             torque_limits = lim
         self._tau_max = np.asarray(torque_limits, dtype=float)
         if self._tau_max.shape != (n,) or (self._tau_max <= 0).any():
