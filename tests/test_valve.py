@@ -21,14 +21,26 @@ FORCE_PEAK_BOUND_N = 15.0
 
 @pytest.fixture(scope="module")
 def one_valve_run(tmp_path_factory):
-    """``drake-teleop valve --valves 1 --trials 1`` for all three methods."""
+    """``drake-teleop valve --valves 1 --trials 1 --meshcat`` for all three methods."""
     out = tmp_path_factory.mktemp("valve_run")
     cache = tmp_path_factory.mktemp("cache")
     mp = pytest.MonkeyPatch()
     mp.setenv("DRAKE_TELEOP_CACHE", str(cache))
     try:
         rc = cli.main(
-            ["valve", "--valves", "1", "--trials", "1", "--seed", "3", "--out", str(out), "--force"]
+            [
+                "valve",
+                "--valves",
+                "1",
+                "--trials",
+                "1",
+                "--seed",
+                "3",
+                "--out",
+                str(out),
+                "--force",
+                "--meshcat",
+            ]
         )
     finally:
         mp.undo()
@@ -220,6 +232,9 @@ def test_summary_json_has_every_key(one_valve_run):
         "operator_force.png",
     ):
         assert (out / name).stat().st_size > 10_000, name
+    for method in V.METHODS:  # the self-contained Meshcat replays
+        html = (out / f"replay_{method}.html").read_text()
+        assert len(html) > 100_000 and "set_animation" in html
     logs = np.load(out / "logs" / "iterative_trial0.npz")
     assert logs["remote_valve0_state"].shape[1] == 2
     assert logs["arrays_force"].shape[1] == 3

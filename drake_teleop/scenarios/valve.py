@@ -28,6 +28,7 @@ import numpy as np
 from drake_teleop.mappings import quaternion as quat
 from drake_teleop.mappings.poses import Poses
 from drake_teleop.models import ValveParams, valve_grasp_pose
+from drake_teleop.systems.operator import GRIPPER_OPEN_WIDTH
 
 SCENE_DIR = Path(__file__).with_name("scenes")
 
@@ -621,8 +622,9 @@ def cube_grid(center, half_size: float = 0.2, n: int = 5) -> np.ndarray:
     return np.array(lines)
 
 
-#: Gripper commands: fully open, and closed (the PD squeezes the handle between the pads).
-GRIPPER_OPEN_M = 0.08
+#: Gripper commands: open (4 mm short of the fingers' joint limits, where SAP steps cost
+#: twice as much; see ``GRIPPER_OPEN_WIDTH``), and closed (the PD squeezes the handle).
+GRIPPER_OPEN_M = GRIPPER_OPEN_WIDTH
 GRIPPER_CLOSED_M = 0.0
 
 

@@ -160,10 +160,7 @@ def format_table(summary: dict) -> str:
         "trials with all remote >= 85 deg",
         lambda m: f"{s[m]['success_rate'] * 100:.0f} % of {s[m]['trials']}",
     )
-    row(
-        "remote valve angles (deg), min",
-        lambda m: f"{min(min(a) for a in s[m]['remote_valve_angles_deg']):.1f}",
-    )
+    row("worst remote valve angle (deg)", lambda m: f"{s[m]['worst_remote_angle_deg']:.1f}")
     row(
         "remote tracking error (mm)",
         lambda m: pm(
