@@ -121,6 +121,8 @@ def summarize(method: str, trials: list[dict]) -> dict:
         "real_time_factor": _ms(r["real_time_factor"] for r in trials),
         "max_torque_ratio": float(max(r["max_torque_ratio"] for r in trials)),
         "timeouts": [r.get("timeouts") for r in trials],
+        "jacobian_sv_max": max(r.get("jacobian_sv_max", float("nan")) for r in trials),
+        "jacobian_sv_min": min(r.get("jacobian_sv_min", float("nan")) for r in trials),
         "fit": [r.get("fit") for r in trials],
     }
 
@@ -172,4 +174,8 @@ def format_table(summary: dict) -> str:
     row("mapping eval per call (ms)", lambda m: pm(s[m]["mapping_eval_ms"], ".3f"))
     row("real-time factor", lambda m: pm(s[m]["real_time_factor"], ".2f"))
     row("max |tau| / limit", lambda m: f"{s[m]['max_torque_ratio']:.2f}")
+    row(
+        "mapping stretch along path (sv of J)",
+        lambda m: f"{s[m]['jacobian_sv_min']:.2f} .. {s[m]['jacobian_sv_max']:.2f}",
+    )
     return "\n".join(lines)

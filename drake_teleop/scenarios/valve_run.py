@@ -366,9 +366,25 @@ def run_trial(
             "wall_time_s": wall,
             "real_time_factor": t_done / wall,
             "fit": _fit_summary(mapping, fit_info),
+            **_stretch_along_path(mapping, arrays["p_local"]),
         }
     )
     return metrics, arrays, logs
+
+
+def _stretch_along_path(mapping, p_local) -> dict:
+    """How much the mapping stretches the operator's motion along the local path.
+
+    The singular values of ``J = d phi_x / dx`` at the visited points: above 1 the remote
+    robot must move faster than the local one (and lags more behind it), which the
+    operator feels through the impedance coupling.
+    """
+    sv = np.linalg.svd(mapping.jacobian(p_local[::10]), compute_uv=False)
+    return {
+        "jacobian_sv_max": float(sv.max()),
+        "jacobian_sv_min": float(sv.min()),
+        "jacobian_sv_mean_max": float(sv[:, 0].mean()),
+    }
 
 
 def _fit_summary(mapping, info) -> dict:
