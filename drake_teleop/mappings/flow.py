@@ -70,19 +70,20 @@ _EPS = 1e-12
 # --------------------------------------------------------------------------------------
 def _mlp(xp, layers, x, tangent=None):
     """tanh MLP; with ``tangent`` (M, in, k) also returns d out / d (whatever x depends on)."""
-    h, T = x, tangent
+    # Tangents are carried as (M, k, n) so each layer is one matrix product on the last axis.
+    h, T = x, None if tangent is None else tangent.swapaxes(1, 2)
     last = len(layers) - 1
     for i, (W, b) in enumerate(layers):
         z = h @ W.T + b
         if T is not None:
-            T = W @ T
+            T = T @ W.T
         if i < last:
             h = xp.tanh(z)
             if T is not None:
-                T = (1.0 - h * h)[:, :, None] * T
+                T = (1.0 - h * h)[:, None, :] * T
         else:
             h = z
-    return h, T
+    return h, None if T is None else T.swapaxes(1, 2)
 
 
 def _coupling(xp, layers, cols, b, S, jac_rows=None, inverse=False):
