@@ -338,7 +338,7 @@ def run_trial(
             progress(ctx.get_time(), t_max)
     wall = time.perf_counter() - wall0
     t_done = ctx.get_time()
-    # A second after the script, so the logs show the valves at rest after release.
+    # Half a second more, so the logs show the valves at rest after the release.
     sim.AdvanceTo(t_done + 0.5)
     if animation is not None:
         _check_replay_paths(meshcat, ext.recorder, ext.recorder.GetMyContextFromRoot(ctx))
