@@ -119,6 +119,7 @@ def summarize(method: str, trials: list[dict]) -> dict:
         },
         "mapping_eval_ms": _ms(r["mapping_eval_ms"] for r in trials),
         "real_time_factor": _ms(r["real_time_factor"] for r in trials),
+        "cpu_real_time_factor": _ms(r.get("cpu_real_time_factor") for r in trials),
         "max_torque_ratio": float(max(r["max_torque_ratio"] for r in trials)),
         "timeouts": [r.get("timeouts") for r in trials],
         "jacobian_sv_max": max(r.get("jacobian_sv_max", float("nan")) for r in trials),
@@ -172,7 +173,8 @@ def format_table(summary: dict) -> str:
     )
     row("peak remote ee speed (m/s)", lambda m: f"{s[m]['peak_remote_speed_mps']['max']:.2f}")
     row("mapping eval per call (ms)", lambda m: pm(s[m]["mapping_eval_ms"], ".3f"))
-    row("real-time factor", lambda m: pm(s[m]["real_time_factor"], ".2f"))
+    row("real-time factor (wall)", lambda m: pm(s[m]["real_time_factor"], ".2f"))
+    row("real-time factor (CPU time)", lambda m: pm(s[m]["cpu_real_time_factor"], ".2f"))
     row("max |tau| / limit", lambda m: f"{s[m]['max_torque_ratio']:.2f}")
     row(
         "mapping stretch along path (sv of J)",

@@ -330,13 +330,13 @@ def run_trial(
     ctx = sim.get_mutable_context()
     op = handles.operator
     op_ctx = op.GetMyContextFromRoot(ctx)
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     chunk = 0.25
     while not op.is_done(op_ctx) and ctx.get_time() < t_max - 1e-9:
         sim.AdvanceTo(min(ctx.get_time() + chunk, t_max))
         if progress is not None:
             progress(ctx.get_time(), t_max)
-    wall = time.perf_counter() - wall0
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     t_done = ctx.get_time()
     # Half a second more, so the logs show the valves at rest after the release.
     sim.AdvanceTo(t_done + 0.5)
@@ -365,6 +365,10 @@ def run_trial(
             "sim_time_s": t_done,
             "wall_time_s": wall,
             "real_time_factor": t_done / wall,
+            # On a shared machine the process gets less than a core; simulated time per
+            # CPU second is what a quiet machine would give (the loop is single-threaded).
+            "cpu_time_s": cpu,
+            "cpu_real_time_factor": t_done / cpu,
             "fit": _fit_summary(mapping, fit_info),
             **_stretch_along_path(mapping, arrays["p_local"]),
         }
