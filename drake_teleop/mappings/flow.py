@@ -29,16 +29,17 @@ trainable. Why it trains in seconds rather than the paper's hours:
   ``vmap(jacrev)``;
 * both networks start as the identity (zero last layers) on coordinates normalised by the
   local data's centre and spread, with the mean offset of the data added back;
-* Adam with a decaying learning rate, then a Levenberg-Marquardt polish of the position
-  flow on the same objective written as iteratively reweighted least squares (the mean of
-  norms is a sum of squares with weights ``1 / ||e||``), which is what takes the last
-  millimetres off;
+* Adam whose learning rate halves on plateaus, then a Levenberg-Marquardt polish of the
+  position flow on the same objective written as iteratively reweighted least squares
+  (the mean of norms is a sum of squares with weights ``1 / ||e||``), which halved the
+  training time for N_s = 10 on the toy scene (BENCHMARKS.md);
 * float64 throughout (the networks are tiny, so it costs little and the polish needs it).
 
 Evaluation uses the weights copied into one NumPy vector and numba-compiled loops
-(``_flow_kernels``), no autograd; ``torch`` is imported only to fit. The NumPy/torch
-functions ``_flow`` and ``_mlp`` below are the same maths written with array ops: training
-runs them under torch, and the tests hold the compiled path to them.
+(``_flow_kernels``) for small batches, vectorised NumPy for large ones, no autograd;
+``torch`` is imported only to fit. The NumPy/torch functions ``_flow`` and ``_mlp`` below
+are the same maths written with array ops: training runs them under torch, large batches
+under NumPy, and the tests hold the compiled path to them.
 """
 
 from __future__ import annotations
