@@ -214,8 +214,10 @@ def _fit_stopped_at(step_limit, seed, **kw):
     return m, seen
 
 
-def test_keyboard_interrupt_keeps_best_model_not_converged():
+def test_keyboard_interrupt_keeps_best_model_not_converged(capsys):
     m, seen = _fit_stopped_at(40, seed=0, progress=True)
+    # The progress bar showed the current errors.
+    assert "pos_mm=" in capsys.readouterr().err
     r = m.fit_report
     assert not r.converged
     assert r.iterations == 40
