@@ -41,6 +41,10 @@ COMFORT_Z = (0.15, 0.65)
 COMFORT_Y = (-0.40, 0.40)
 
 
+#: Half-diagonal of the Panda hand's body (0.06 x 0.2 m) about the tool axis (m).
+HAND_SWEEP_RADIUS = 0.105
+
+
 class SceneError(ValueError):
     """A valve scene (config or file) is malformed or out of the robot's reach."""
 
@@ -166,8 +170,9 @@ def _check_pose(p: PoseConfig, what: str) -> None:
 def check_scene(scene: ValveSceneConfig) -> None:
     """Reject a scene the experiment cannot run, naming the problem.
 
-    Both sides must have the same number (>= 2) of valves, finite poses, and every grasp
-    point inside the Panda's comfortable workspace (:data:`COMFORT_X` etc., base frame).
+    Both sides must have the same number (>= 2) of valves, finite poses, valves far enough
+    apart that the hand turning one clears the others' handles, and every grasp point
+    inside the Panda's comfortable workspace (:data:`COMFORT_X` etc., base frame).
     """
     if not np.isfinite([scene.turn_deg, scene.pregrasp_distance]).all():
         raise SceneError("turn_deg and pregrasp_distance must be finite")
@@ -196,14 +201,17 @@ def check_scene(scene: ValveSceneConfig) -> None:
             if not np.isfinite(v.handle_deg):
                 raise SceneError(f"{side}.valves[{i}].handle_deg must be finite")
         origins = np.array([X.translation() for X in valve_transforms(scene, side)])
-        gap = scene.valve.handle_length + 0.03
+        # The hand turning one valve sweeps a circle of the hand's half-diagonal; a
+        # neighbour's handle inside it gets knocked back (seen in simulation).
+        gap = HAND_SWEEP_RADIUS + 0.5 * scene.valve.handle_length + 0.025
         for i in range(len(origins)):
             for j in range(i):
                 d = np.linalg.norm(origins[i] - origins[j])
                 if d < gap:
                     raise SceneError(
-                        f"{side} valves {j} and {i} are {d:.3f} m apart; their handles "
-                        f"({scene.valve.handle_length} m long) need at least {gap:.3f} m"
+                        f"{side} valves {j} and {i} are {d:.3f} m apart; the hand turning one "
+                        f"({HAND_SWEEP_RADIUS} m sweep radius) would hit the other's handle "
+                        f"({scene.valve.handle_length} m long): they need {gap:.3f} m"
                     )
         X_WB = to_transform(sc.base)
         for i, X_WG in enumerate(grasp_transforms(scene, side)):

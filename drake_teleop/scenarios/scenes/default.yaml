@@ -4,24 +4,25 @@
 # (pointing up out of the block, tilted on the remote side); the handle bar lies along x at
 # angle 0, and handle_deg turns the valve frame about its axis. handle_deg = 180 puts the
 # Panda's wrist (joint 7) mid-range halfway through the 90 degree turn, so the whole turn
-# keeps > 1 rad from the joint limits (checked with Drake's InverseKinematics).
+# keeps > 0.8 rad from the joint limits (checked with Drake's InverseKinematics). Valves
+# stand >= 0.19 m apart: the hand turning one must clear its neighbours' handles.
 name: default
 turn_deg: 90.0
 local:
   base: {xyz: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0]}
-  block: {xyz: [0.60, 0.0, 0.14], rpy_deg: [0.0, 0.0, 0.0]}
-  block_size: [0.24, 0.46, 0.28]
+  block: {xyz: [0.59, 0.0, 0.14], rpy_deg: [0.0, 0.0, 0.0]}
+  block_size: [0.28, 0.40, 0.28]
   valves:
-    - {xyz: [-0.07, 0.15, 0.14], rpy_deg: [0.0, 0.0, 0.0], handle_deg: 180.0}
-    - {xyz: [-0.07, -0.15, 0.14], rpy_deg: [0.0, 0.0, 0.0], handle_deg: 180.0}
-    - {xyz: [0.07, 0.08, 0.14], rpy_deg: [0.0, 0.0, 0.0], handle_deg: 180.0}
-    - {xyz: [0.07, -0.08, 0.14], rpy_deg: [0.0, 0.0, 0.0], handle_deg: 180.0}
+    - {xyz: [-0.10, 0.12, 0.14], rpy_deg: [0.0, 0.0, 0.0], handle_deg: 180.0}
+    - {xyz: [-0.10, -0.12, 0.14], rpy_deg: [0.0, 0.0, 0.0], handle_deg: 180.0}
+    - {xyz: [0.10, 0.12, 0.14], rpy_deg: [0.0, 0.0, 0.0], handle_deg: 180.0}
+    - {xyz: [0.10, -0.12, 0.14], rpy_deg: [0.0, 0.0, 0.0], handle_deg: 180.0}
 remote:
   base: {xyz: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0]}
-  block: {xyz: [0.58, 0.04, 0.17], rpy_deg: [0.0, 0.0, 20.0]}
-  block_size: [0.24, 0.46, 0.34]
+  block: {xyz: [0.56, 0.04, 0.17], rpy_deg: [0.0, 0.0, 20.0]}
+  block_size: [0.28, 0.44, 0.34]
   valves:
-    - {xyz: [-0.07, 0.15, 0.17], rpy_deg: [15.0, 0.0, 0.0], handle_deg: 200.0}
-    - {xyz: [-0.08, -0.17, 0.19], rpy_deg: [0.0, -15.0, 0.0], handle_deg: 150.0}
-    - {xyz: [0.08, 0.07, 0.17], rpy_deg: [-10.0, -10.0, 0.0], handle_deg: 180.0}
-    - {xyz: [0.08, -0.08, 0.15], rpy_deg: [0.0, -20.0, 0.0], handle_deg: 170.0}
+    - {xyz: [-0.09, 0.13, 0.17], rpy_deg: [15.0, 0.0, 0.0], handle_deg: 200.0}
+    - {xyz: [-0.10, -0.12, 0.19], rpy_deg: [0.0, -15.0, 0.0], handle_deg: 150.0}
+    - {xyz: [0.10, 0.10, 0.17], rpy_deg: [-10.0, -10.0, 0.0], handle_deg: 180.0}
+    - {xyz: [0.09, -0.12, 0.15], rpy_deg: [0.0, -20.0, 0.0], handle_deg: 170.0}

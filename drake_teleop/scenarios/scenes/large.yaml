@@ -6,13 +6,13 @@ name: large
 turn_deg: 90.0
 local:
   base: {xyz: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0]}
-  block: {xyz: [0.60, 0.0, 0.14], rpy_deg: [0.0, 0.0, 0.0]}
-  block_size: [0.24, 0.46, 0.28]
+  block: {xyz: [0.59, 0.0, 0.14], rpy_deg: [0.0, 0.0, 0.0]}
+  block_size: [0.28, 0.40, 0.28]
   valves:
-    - {xyz: [-0.07, 0.15, 0.14], rpy_deg: [0.0, 0.0, 0.0], handle_deg: 180.0}
-    - {xyz: [-0.07, -0.15, 0.14], rpy_deg: [0.0, 0.0, 0.0], handle_deg: 180.0}
-    - {xyz: [0.07, 0.08, 0.14], rpy_deg: [0.0, 0.0, 0.0], handle_deg: 180.0}
-    - {xyz: [0.07, -0.08, 0.14], rpy_deg: [0.0, 0.0, 0.0], handle_deg: 180.0}
+    - {xyz: [-0.10, 0.12, 0.14], rpy_deg: [0.0, 0.0, 0.0], handle_deg: 180.0}
+    - {xyz: [-0.10, -0.12, 0.14], rpy_deg: [0.0, 0.0, 0.0], handle_deg: 180.0}
+    - {xyz: [0.10, 0.12, 0.14], rpy_deg: [0.0, 0.0, 0.0], handle_deg: 180.0}
+    - {xyz: [0.10, -0.12, 0.14], rpy_deg: [0.0, 0.0, 0.0], handle_deg: 180.0}
 remote:
   base: {xyz: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0]}
   block: {xyz: [0.55, -0.06, 0.21], rpy_deg: [0.0, 0.0, -35.0]}
