@@ -101,8 +101,9 @@ def run(args: argparse.Namespace) -> int:
     import warnings
 
     from drake_teleop.scenarios.toy2d_plots import plot_fig4
-    from drake_teleop.scenarios.toy2d_table import METHOD_LABELS, format_table, measure
+    from drake_teleop.scenarios.toy2d_table import METHOD_LABELS, format_table, measure, warm_up
 
+    warm_up(args.methods)
     rows, mappings = [], {}
     for ns in ns_list:
         mappings[ns] = {}

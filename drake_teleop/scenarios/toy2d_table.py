@@ -85,6 +85,32 @@ def fit_method(
     raise ValueError(f"unknown method {method!r}; expected 'iterative' or 'flow'")
 
 
+def warm_up(methods=("iterative", "flow")) -> None:
+    """Fit each method once on a tiny budget, so that one-off start-up costs of a fresh
+    process (numba compiling or loading its cache, torch's first operations) do not land in
+    the first measured training time."""
+    import warnings
+
+    local, remote, _ = toy_poses(1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for method in methods:
+            if method == "flow":
+                from drake_teleop.mappings.flow import FlowMapping
+
+                m = FlowMapping.fit(local, remote, max_seconds=0.2, progress=False)
+            else:
+                from drake_teleop.mappings.iterative import IterativeMapping
+
+                m = IterativeMapping.fit(local, remote)
+            m.forward_velocity(
+                local.positions, local.quaternions, np.zeros((5, 2)), np.zeros((5, 3))
+            )
+            m.backward_velocity(
+                local.positions, local.quaternions, np.zeros((5, 2)), np.zeros((5, 3))
+            )
+
+
 def single_pose_times(mapping: Mapping, repeats: int = 500, seed: int = 0) -> dict[str, float]:
     """Median milliseconds of one ``forward``, ``backward`` and ``forward_velocity`` call on a
     single pose, over ``repeats`` different poses in the workspace."""
