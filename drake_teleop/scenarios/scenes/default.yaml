@@ -5,7 +5,8 @@
 # angle 0, and handle_deg turns the valve frame about its axis. handle_deg = 180 puts the
 # Panda's wrist (joint 7) mid-range halfway through the 90 degree turn, so the whole turn
 # keeps > 0.8 rad from the joint limits (checked with Drake's InverseKinematics). Valves
-# stand >= 0.19 m apart: the hand turning one must clear its neighbours' handles.
+# stand >= 0.19 m apart and flush on the block (none raised above its neighbours): the
+# hand turning one must clear the others' handles and base plates.
 name: default
 turn_deg: 90.0
 local:
@@ -23,6 +24,6 @@ remote:
   block_size: [0.28, 0.44, 0.34]
   valves:
     - {xyz: [-0.09, 0.13, 0.17], rpy_deg: [15.0, 0.0, 0.0], handle_deg: 200.0}
-    - {xyz: [-0.10, -0.12, 0.19], rpy_deg: [0.0, -15.0, 0.0], handle_deg: 150.0}
+    - {xyz: [-0.10, -0.12, 0.17], rpy_deg: [0.0, -15.0, 0.0], handle_deg: 150.0}
     - {xyz: [0.10, 0.10, 0.17], rpy_deg: [-10.0, -10.0, 0.0], handle_deg: 180.0}
-    - {xyz: [0.09, -0.12, 0.15], rpy_deg: [0.0, -20.0, 0.0], handle_deg: 170.0}
+    - {xyz: [0.09, -0.12, 0.17], rpy_deg: [0.0, -20.0, 0.0], handle_deg: 170.0}
