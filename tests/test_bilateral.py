@@ -132,7 +132,12 @@ def _mapping_kinds():
         kinds.append(("iterative", lambda: m.IterativeMapping.fit(*_fit_data())))
     if hasattr(m, "FlowMapping"):
         kinds.append(
-            ("flow", lambda: m.FlowMapping.fit(*_fit_data(), max_seconds=5.0, progress=False))
+            (
+                "flow",
+                lambda: m.FlowMapping.fit(
+                    *_fit_data(), max_steps=300, max_seconds=60, progress=False
+                ),
+            )
         )
     return kinds
 

@@ -2,7 +2,7 @@
 
 Each kind is one entry of ``KINDS``: how to fit it on ``(local, remote)`` and what it
 promises. Adding a kind is one line, e.g.
-``"flow": Kind(lambda l, r: FlowMapping.fit(l, r, max_epochs=200), identity_tol=1e-4)``.
+``"other": Kind(lambda l, r: OtherMapping.fit(l, r, max_steps=200), identity_tol=1e-4)``.
 Fits are cached per (kind, scene), so each scene is fitted once per kind.
 """
 
@@ -50,8 +50,12 @@ class Kind:
 KINDS = {
     "iterative": Kind(IterativeMapping.fit),
     "direct": Kind(DirectMapping.fit, meets_tolerance=False),
-    # Trains to the paper's tolerances in a few seconds per scene; the budget is a safety net.
-    "flow": Kind(lambda l, r: FlowMapping.fit(l, r, max_seconds=90, progress=False)),
+    # A step budget, so that pass/fail does not depend on the machine's load: the scenes
+    # below converge in 350-2,460 steps (toy-10 and 2d-b the most, 1.5-12 s on one core);
+    # max_seconds is only a safety net against a hang.
+    "flow": Kind(
+        lambda l, r: FlowMapping.fit(l, r, max_steps=5000, max_seconds=600, progress=False)
+    ),
 }
 
 POSITION_TOLERANCE = 1e-3

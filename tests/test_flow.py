@@ -44,7 +44,12 @@ def points(dim, n, seed):
 @pytest.fixture(scope="module")
 def toy_fit():
     local, remote, _ = toy_poses(1)
-    return local, remote, FlowMapping.fit(local, remote, progress=False, max_seconds=60)
+    # Converges in 418 steps (about 2 s on one core); max_seconds is only a safety net.
+    return (
+        local,
+        remote,
+        FlowMapping.fit(local, remote, progress=False, max_steps=2000, max_seconds=600),
+    )
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -235,6 +240,52 @@ def test_same_seed_same_mapping_other_seed_differs():
     assert np.abs(a._arrays()["c0_W0"] - c._arrays()["c0_W0"]).max() > 1e-3
 
 
+def test_step_budget_stops_deterministically_with_warning():
+    local, remote, _ = toy_poses(10)
+    kw = {"max_steps": 60, "progress": False, "seed": 2}
+    with pytest.warns(RuntimeWarning, match="max_steps=60"):
+        a = FlowMapping.fit(local, remote, **kw)
+    r = a.fit_report
+    assert not r.converged and r.position_error_m > 1e-3
+    assert r.iterations == 60 == r.extra["adam_steps"] + r.extra["lm_iterations"]
+    with pytest.warns(RuntimeWarning, match="max_steps=60"):
+        b = FlowMapping.fit(local, remote, **kw)
+    assert b.fit_report.iterations == 60
+    for k, v in a._arrays().items():
+        np.testing.assert_array_equal(v, b._arrays()[k])
+
+
+def test_step_budget_counts_polish_iterations():
+    # With a negligible learning rate Adam plateaus at once; the rate halves at steps 150
+    # and 300 and the Levenberg-Marquardt polish starts in the pass of step 450. Its
+    # iterations count against the budget, so a budget of 453 leaves it two.
+    local, remote, _ = toy_poses(1)
+    with pytest.warns(RuntimeWarning, match="max_steps=453"):
+        m = FlowMapping.fit(local, remote, max_steps=453, learning_rate=1e-9, progress=False)
+    r = m.fit_report
+    assert r.extra["lm_polishes"] == 1 and r.extra["lm_iterations"] == 2
+    assert r.extra["adam_steps"] == 451 and r.iterations == 453
+
+
+def test_fit_trains_on_one_thread_and_restores_the_count():
+    original = torch.get_num_threads()
+    seen = []
+    local, remote, _ = toy_poses(1)
+    try:
+        torch.set_num_threads(2)
+        with pytest.warns(RuntimeWarning, match="max_steps"):
+            FlowMapping.fit(
+                local,
+                remote,
+                max_steps=3,
+                progress=False,
+                callback=lambda *_: seen.append(torch.get_num_threads()),
+            )
+        assert seen == [1, 1, 1, 1] and torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(original)
+
+
 def test_time_budget_returns_unconverged_with_warning():
     local, remote, _ = toy_poses(10)
     with pytest.warns(RuntimeWarning, match="max_seconds"):
@@ -251,6 +302,8 @@ def test_time_budget_returns_unconverged_with_warning():
         ({"coupling_layers": 0}, "coupling_layers"),
         ({"hidden_units": 2.5}, "hidden_units"),
         ({"max_seconds": float("nan")}, "max_seconds"),
+        ({"max_steps": 0}, "max_steps"),
+        ({"max_steps": 10.0}, "max_steps"),
         ({"position_tolerance": 0.0}, "position_tolerance"),
     ],
 )

@@ -18,6 +18,10 @@ from drake_teleop.mappings.flow import _flow, _mlp, _report, _warn_not_converged
 _TINY = 1e-30
 #: Polish once the position learning rate has dropped by this factor (measured: see BENCHMARKS.md).
 _POLISH_AFTER = 4
+#: Outer iterations of one Levenberg-Marquardt polish, at most.
+_LM_ITERS = 30
+#: Adam steps without a 0.5 % gain before a part's learning rate halves.
+_PATIENCE = 150
 #: Spread of the first-layer weights and biases of the coupling MLPs (normalised units).
 _FIRST_SPREAD = 1.0
 
@@ -129,7 +133,9 @@ def _lm_polish(prob, couplings, log_alpha, S, xs, tol, deadline, iters=30):
     """Levenberg-Marquardt on Q1 written as reweighted least squares, samples held fixed.
 
     Each outer iteration weights every norm term by ``1/||e||`` (IRLS), so the Gauss-Newton
-    model's minimiser is that of the mean of norms the paper optimises."""
+    model's minimiser is that of the mean of norms the paper optimises. Runs at most
+    ``iters`` outer iterations (one residual Jacobian each, up to 8 damped solves) and
+    returns ``(position error, outer iterations run)``."""
     params = _flat(couplings) + [log_alpha]
     shapes = [p.shape for p in params]
     sizes = [p.numel() for p in params]
@@ -182,9 +188,11 @@ def _lm_polish(prob, couplings, log_alpha, S, xs, tol, deadline, iters=30):
         e, dJ = terms(theta)
     q, err = objective(e, dJ)
     mu = 1e-3
+    done = 0
     for _ in range(iters):
         if err <= tol or time.perf_counter() > deadline:
             break
+        done += 1
         with torch.no_grad():
             # IRLS weights: sum ||e||^2 / ||e_old|| has the gradient of sum ||e|| at e_old.
             floor = 0.05 * tol
@@ -202,14 +210,15 @@ def _lm_polish(prob, couplings, log_alpha, S, xs, tol, deadline, iters=30):
             ]
         )
         m, n = Jr.shape
+        # Form the Gram matrix once for all damping tries (same values as forming it in each).
+        G = Jr @ Jr.T if m < n else Jr.T @ Jr
+        eye = torch.eye(len(G), dtype=torch.float64)
         improved = False
         for _ in range(8):
             if m < n:
-                A = Jr @ Jr.T + mu * torch.eye(m, dtype=torch.float64)
-                step = -Jr.T @ torch.linalg.solve(A, r)
+                step = -Jr.T @ torch.linalg.solve(G + mu * eye, r)
             else:
-                A = Jr.T @ Jr + mu * torch.eye(n, dtype=torch.float64)
-                step = -torch.linalg.solve(A, Jr.T @ r)
+                step = -torch.linalg.solve(G + mu * eye, Jr.T @ r)
             cand = theta + step
             with torch.no_grad():
                 e2, dJ2 = terms(cand)
@@ -225,7 +234,7 @@ def _lm_polish(prob, couplings, log_alpha, S, xs, tol, deadline, iters=30):
     with torch.no_grad():
         for p, v in zip(params, unflat(theta), strict=True):
             p.copy_(v)
-    return err
+    return err, done
 
 
 def train(
@@ -240,6 +249,63 @@ def train(
     position_tolerance,
     orientation_tolerance,
     max_seconds,
+    max_steps,
+    seed,
+    progress,
+    coupling_hidden_layers,
+    orientation_hidden_layers,
+    orientation_units,
+    scale_bound,
+    learning_rate,
+    polish,
+    callback,
+):
+    # The networks are tiny: intra-op threads only add synchronisation, and on a busy
+    # machine a thread waiting for a descheduled sibling made a step 12-90x slower (2
+    # threads on 2 busy cores; BENCHMARKS.md). One thread also keeps the arithmetic, hence
+    # the fit for a seed, independent of the machine's core count.
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return _train(
+            cls,
+            local,
+            remote,
+            coupling_layers=coupling_layers,
+            hidden_units=hidden_units,
+            lambdas=lambdas,
+            jacobian_samples=jacobian_samples,
+            position_tolerance=position_tolerance,
+            orientation_tolerance=orientation_tolerance,
+            max_seconds=max_seconds,
+            max_steps=max_steps,
+            seed=seed,
+            progress=progress,
+            coupling_hidden_layers=coupling_hidden_layers,
+            orientation_hidden_layers=orientation_hidden_layers,
+            orientation_units=orientation_units,
+            scale_bound=scale_bound,
+            learning_rate=learning_rate,
+            polish=polish,
+            callback=callback,
+        )
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train(
+    cls,
+    local,
+    remote,
+    *,
+    coupling_layers,
+    hidden_units,
+    lambdas,
+    jacobian_samples,
+    position_tolerance,
+    orientation_tolerance,
+    max_seconds,
+    max_steps,
     seed,
     progress,
     coupling_hidden_layers,
@@ -288,6 +354,7 @@ def train(
     extra = {
         "adam_steps": 0,
         "lm_polishes": 0,
+        "lm_iterations": 0,
         "lambdas": list(lambdas),
         "hidden_units": hidden_units,
         "coupling_hidden_layers": coupling_hidden_layers,
@@ -303,7 +370,7 @@ def train(
     # Learning-rate schedule: halve on a plateau of the part's error; after a plateau of the
     # position error at a low rate, polish it with Levenberg-Marquardt.
     plateau = {"pos": (math.inf, 0), "ori": (math.inf, 0)}
-    patience = 150
+    patience = _PATIENCE
     lr_floor = learning_rate / 64
     try:
         while True:
@@ -329,6 +396,9 @@ def train(
                     bar.set_postfix(pos_mm=f"{pos_err * 1e3:.3f}", ori_rad=f"{ori_err:.4f}")
             if pos_done and ori_done:
                 break
+            if max_steps is not None and step + extra["lm_iterations"] >= max_steps:
+                why = f"stopped at max_steps={max_steps}"
+                break
             if time.perf_counter() > deadline:
                 why = f"stopped at max_seconds={max_seconds:g}"
                 break
@@ -348,9 +418,25 @@ def train(
                     plateau[key] = (err, 0)
                     lr = opt.param_groups[0]["lr"]
                     if key == "pos" and polish and lr <= learning_rate / _POLISH_AFTER:
-                        _lm_polish(prob, couplings, log_alpha, S, xs, position_tolerance, deadline)
-                        extra["lm_polishes"] += 1
-                        polished = True
+                        # The polish's iterations count against max_steps too, after
+                        # this pass of the loop (the check above leaves at least that).
+                        left = _LM_ITERS
+                        if max_steps is not None:
+                            left = min(left, max_steps - step - extra["lm_iterations"] - 1)
+                        if left > 0:
+                            _, done = _lm_polish(
+                                prob,
+                                couplings,
+                                log_alpha,
+                                S,
+                                xs,
+                                position_tolerance,
+                                deadline,
+                                left,
+                            )
+                            extra["lm_polishes"] += 1
+                            extra["lm_iterations"] += done
+                            polished = True
                     for group in opt.param_groups:
                         group["lr"] = max(lr / 2, lr_floor)
             total = (0 if pos_done or polished else loss_p) + (0 if ori_done else loss_o)
@@ -369,7 +455,7 @@ def train(
     extra["adam_steps"] = step
     extra["alpha"] = best[1][2] if best[1] is not None else 1.0
     mapping = build(best[1] if best[1] is not None else snapshot())
-    report = _report(mapping, local, remote, t0, False, step, extra)
+    report = _report(mapping, local, remote, t0, False, step + extra["lm_iterations"], extra)
     report.converged = (
         why is None
         and report.position_error_m <= position_tolerance

@@ -33,7 +33,13 @@ trainable. Why it trains in seconds rather than the paper's hours:
   position flow on the same objective written as iteratively reweighted least squares
   (the mean of norms is a sum of squares with weights ``1 / ||e||``), which halved the
   training time for N_s = 10 on the toy scene (BENCHMARKS.md);
-* float64 throughout (the networks are tiny, so it costs little and the polish needs it).
+* float64 throughout (the networks are tiny, so it costs little and the polish needs it);
+* one torch thread while fitting (restored afterwards): with torch's default of one
+  thread per core a step was 12-90x slower on a busy 2-core machine.
+
+Training is deterministic for a seed. ``max_steps`` (Adam steps plus Levenberg-Marquardt
+iterations) is a budget that gives the same result on any load; ``max_seconds`` is a
+wall-clock safety net.
 
 Evaluation uses the weights copied into one NumPy vector and numba-compiled loops
 (``_flow_kernels``) for small batches, vectorised NumPy for large ones, no autograd;
@@ -492,6 +498,7 @@ class FlowMapping(Mapping):
         position_tolerance: float = 1e-3,
         orientation_tolerance: float = 0.025,
         max_seconds: float = 120.0,
+        max_steps: int | None = None,
         seed: int = 0,
         progress: bool = True,
         coupling_hidden_layers: int = 2,
@@ -513,7 +520,16 @@ class FlowMapping(Mapping):
             jacobian_samples: ``N1``, samples ``x_s ~ N(mu_A, 3 Sigma_A)`` per step.
             position_tolerance: stop when the mean position error is below this (m).
             orientation_tolerance: ... and the mean full rotation angle error below this (rad).
-            max_seconds: give up after this long (``converged=False`` and a warning).
+            max_seconds: give up after this long (``converged=False`` and a warning): a
+                wall-clock safety net, so whether it is hit depends on the machine's load.
+            max_steps: give up after this many training steps (``converged=False`` and a
+                warning), or ``None`` for no limit. A step is one pass of the Adam loop (one
+                update of whichever networks are still training) or one outer iteration of
+                a Levenberg-Marquardt polish (one residual Jacobian and up to 8 damped
+                solves; measured, one costs as much as 50-300 Adam steps);
+                ``fit_report.iterations`` is their sum, ``fit_report.extra`` has
+                ``adam_steps`` and ``lm_iterations``. Training is deterministic for a seed,
+                so unlike ``max_seconds`` this budget gives the same mapping on any load.
             seed: seeds initialisation and sampling; a seed gives the same mapping.
             progress: show a tqdm progress bar with the current errors.
             coupling_hidden_layers: hidden layers of each coupling MLP.
@@ -539,6 +555,12 @@ class FlowMapping(Mapping):
         ):
             if not isinstance(v, int | np.integer) or v < lo:
                 raise MappingInputError(f"{name} must be an integer >= {lo}, got {v!r}")
+        if max_steps is not None and (
+            not isinstance(max_steps, int | np.integer)
+            or isinstance(max_steps, bool)
+            or max_steps < 1
+        ):
+            raise MappingInputError(f"max_steps must be None or an integer >= 1, got {max_steps!r}")
         lam = np.asarray(lambdas, dtype=float)
         if lam.shape != (3,) or not np.isfinite(lam).all() or (lam < 0).any():
             raise MappingInputError(
@@ -566,6 +588,7 @@ class FlowMapping(Mapping):
             position_tolerance=position_tolerance,
             orientation_tolerance=orientation_tolerance,
             max_seconds=max_seconds,
+            max_steps=None if max_steps is None else int(max_steps),
             seed=seed,
             progress=progress,
             coupling_hidden_layers=coupling_hidden_layers,
