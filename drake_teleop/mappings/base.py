@@ -87,8 +87,7 @@ def register_mapping(cls: type[Mapping]) -> type[Mapping]:
 def mapping_errors(mapping: Mapping, local, remote) -> tuple[np.ndarray, np.ndarray]:
     """Per-point position error (m) and full rotation angle error (rad) of ``mapping``."""
     p2, q2 = mapping.forward(local.positions, local.quaternions)
-    return (np.linalg.norm(p2 - remote.positions, axis=1),
-            quat.angle(q2, remote.quaternions))
+    return (np.linalg.norm(p2 - remote.positions, axis=1), quat.angle(q2, remote.quaternions))
 
 
 class Mapping(abc.ABC):
@@ -130,8 +129,13 @@ class Mapping(abc.ABC):
 
     @classmethod
     @abc.abstractmethod
-    def _from_saved(cls, dim: int, config: dict[str, Any], arrays: dict[str, np.ndarray],
-                    fit_report: FitReport | None) -> Mapping:
+    def _from_saved(
+        cls,
+        dim: int,
+        config: dict[str, Any],
+        arrays: dict[str, np.ndarray],
+        fit_report: FitReport | None,
+    ) -> Mapping:
         """Rebuild from what ``_arrays`` and ``_config`` returned."""
 
     # Fused paths; subclasses may override these for speed.
@@ -263,8 +267,14 @@ class Mapping(abc.ABC):
 
     def __repr__(self) -> str:
         r = self._fit_report
-        fit = "" if r is None else (f", position_error_m={r.position_error_m:.3g}, "
-                                    f"orientation_error_rad={r.orientation_error_rad:.3g}")
+        fit = (
+            ""
+            if r is None
+            else (
+                f", position_error_m={r.position_error_m:.3g}, "
+                f"orientation_error_rad={r.orientation_error_rad:.3g}"
+            )
+        )
         return f"{type(self).__name__}(dim={self._dim}{fit})"
 
 
@@ -291,16 +301,23 @@ def load_mapping(path) -> Mapping:
     if not isinstance(meta, dict) or meta.get("format") != FILE_FORMAT:
         raise MappingFileError(f"{path} is not a drake_teleop mapping file")
     if meta.get("version") != FILE_VERSION:
-        raise MappingFileError(f"{path} has mapping format version {meta.get('version')!r}; "
-                               f"this drake_teleop reads version {FILE_VERSION}")
+        raise MappingFileError(
+            f"{path} has mapping format version {meta.get('version')!r}; "
+            f"this drake_teleop reads version {FILE_VERSION}"
+        )
     cls = _REGISTRY.get(meta.get("kind"))
     if cls is None:
-        raise MappingFileError(f"{path} holds an unknown mapping kind {meta.get('kind')!r}; "
-                               f"known: {sorted(_REGISTRY)}")
+        raise MappingFileError(
+            f"{path} holds an unknown mapping kind {meta.get('kind')!r}; known: {sorted(_REGISTRY)}"
+        )
     report = meta.get("fit_report")
     try:
-        return cls._from_saved(int(meta["dim"]), meta.get("config") or {}, arrays,
-                               None if report is None else FitReport.from_dict(report))
+        return cls._from_saved(
+            int(meta["dim"]),
+            meta.get("config") or {},
+            arrays,
+            None if report is None else FitReport.from_dict(report),
+        )
     except MappingFileError:
         raise
     except (KeyError, ValueError, TypeError, IndexError) as e:

@@ -45,9 +45,11 @@ class DirectMapping(Mapping):
                 raise MappingInputError("rotation matrix is not a proper rotation")
             q = quat.from_matrix(R3)
         else:
-            raise MappingInputError(f"rotation must be a quaternion (4,), a ({dim}, {dim}) "
-                                    f"matrix{' or a yaw angle' if dim == 2 else ''}; got shape "
-                                    f"{r.shape}")
+            raise MappingInputError(
+                f"rotation must be a quaternion (4,), a ({dim}, {dim}) "
+                f"matrix{' or a yaw angle' if dim == 2 else ''}; got shape "
+                f"{r.shape}"
+            )
         if dim == 2 and np.abs(q[1:3]).max() > 1e-6:
             raise MappingInputError("a 2D direct mapping needs a rotation about z")
         super().__init__(dim, fit_report)
@@ -74,10 +76,14 @@ class DirectMapping(Mapping):
         R = Vt.T @ S @ U.T
         m = cls(R, cb - R @ ca)
         ep, eq = mapping_errors(m, local, remote)
-        m._fit_report = FitReport(float(ep.mean()), float(eq.mean()),
-                                  time.perf_counter() - t0, converged=True,
-                                  max_position_error_m=float(ep.max()),
-                                  max_orientation_error_rad=float(eq.max()))
+        m._fit_report = FitReport(
+            float(ep.mean()),
+            float(eq.mean()),
+            time.perf_counter() - t0,
+            converged=True,
+            max_position_error_m=float(ep.max()),
+            max_orientation_error_rad=float(eq.max()),
+        )
         return m
 
     def _pose(self, p):
@@ -89,8 +95,12 @@ class DirectMapping(Mapping):
     def _derivatives(self, p):
         m = len(p)
         p2, g = self._pose(p)
-        return (p2, g, np.broadcast_to(self.R, (m, self._dim, self._dim)),
-                np.zeros((m, 3, self._dim)))
+        return (
+            p2,
+            g,
+            np.broadcast_to(self.R, (m, self._dim, self._dim)),
+            np.zeros((m, 3, self._dim)),
+        )
 
     def _forward_velocity(self, p, v, w):
         return v @ self.R.T, quat.rotate(self.q_R, w)

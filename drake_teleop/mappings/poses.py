@@ -19,8 +19,9 @@ class MappingInputError(ValueError):
 def check_finite(a: np.ndarray, name: str) -> None:
     if not np.isfinite(a).all():
         bad = np.argwhere(~np.isfinite(a))[0]
-        raise MappingInputError(f"{name} contains a non-finite value (NaN or inf) at index "
-                                f"{tuple(int(i) for i in bad)}")
+        raise MappingInputError(
+            f"{name} contains a non-finite value (NaN or inf) at index {tuple(int(i) for i in bad)}"
+        )
 
 
 def as_unit_quaternions(q, name: str, *, count: int | None = None, planar: bool = False):
@@ -29,8 +30,9 @@ def as_unit_quaternions(q, name: str, *, count: int | None = None, planar: bool 
     if q.ndim == 1:
         q = q[None, :]
     if q.ndim != 2 or q.shape[1] != 4:
-        raise MappingInputError(f"{name} must have shape (M, 4) or (4,) [w, x, y, z]; got "
-                                f"{np.shape(q)}")
+        raise MappingInputError(
+            f"{name} must have shape (M, 4) or (4,) [w, x, y, z]; got {np.shape(q)}"
+        )
     if count is not None and q.shape[0] != count:
         raise MappingInputError(f"{name} has {q.shape[0]} rows but the positions have {count}")
     check_finite(q, name)
@@ -40,12 +42,15 @@ def as_unit_quaternions(q, name: str, *, count: int | None = None, planar: bool 
         i = int(np.argmax(off))
         raise MappingInputError(
             f"{name}[{i}] has norm {n[i]:.9g}; unit quaternions must have norm 1 within "
-            f"{UNIT_NORM_TOLERANCE:g} (normalise them first)")
+            f"{UNIT_NORM_TOLERANCE:g} (normalise them first)"
+        )
     q = q / n[:, None]
     if planar and np.abs(q[:, 1:3]).max() > UNIT_NORM_TOLERANCE:
         i = int(np.argmax(np.abs(q[:, 1:3]).max(axis=1)))
-        raise MappingInputError(f"{name}[{i}] = {q[i]} is not a rotation about z, which a 2D "
-                                "mapping requires (x and y parts must be 0)")
+        raise MappingInputError(
+            f"{name}[{i}] = {q[i]} is not a rotation about z, which a 2D "
+            "mapping requires (x and y parts must be 0)"
+        )
     return q
 
 
@@ -68,8 +73,9 @@ def as_vectors(v, count: int, width: int, name: str) -> np.ndarray:
     if v.ndim == 1:
         v = v[None, :]
     if v.shape != (count, width):
-        raise MappingInputError(f"{name} must have shape ({count}, {width}) to match the poses; "
-                                f"got {np.shape(v)}")
+        raise MappingInputError(
+            f"{name} must have shape ({count}, {width}) to match the poses; got {np.shape(v)}"
+        )
     check_finite(v, name)
     return v
 
@@ -91,13 +97,15 @@ class Poses:
         if p.ndim != 2 or p.shape[1] not in (2, 3) or p.shape[0] == 0:
             raise MappingInputError(
                 f"positions must have shape (N, D) with N >= 1 and D in {{2, 3}}; got "
-                f"{np.shape(positions)}")
+                f"{np.shape(positions)}"
+            )
         check_finite(p, "positions")
         if quaternions is None:
             q = np.tile(quat.IDENTITY, (p.shape[0], 1))
         else:
-            q = as_unit_quaternions(quaternions, "quaternions", count=p.shape[0],
-                                    planar=p.shape[1] == 2)
+            q = as_unit_quaternions(
+                quaternions, "quaternions", count=p.shape[0], planar=p.shape[1] == 2
+            )
         p = p.copy()
         p.flags.writeable = False
         q.flags.writeable = False
@@ -126,13 +134,14 @@ def check_fit_data(local: Poses, remote: Poses) -> None:
         if not isinstance(poses, Poses):
             raise MappingInputError(f"{name} must be a Poses, got {type(poses).__name__}")
     if len(local) != len(remote):
-        raise MappingInputError(f"local has {len(local)} poses but remote has {len(remote)}; "
-                                "they must correspond one to one")
+        raise MappingInputError(
+            f"local has {len(local)} poses but remote has {len(remote)}; "
+            "they must correspond one to one"
+        )
     if len(local) < 2:
         raise MappingInputError(f"a mapping needs at least 2 pose pairs; got {len(local)}")
     if local.dim != remote.dim:
-        raise MappingInputError(f"local poses are {local.dim}D but remote poses are "
-                                f"{remote.dim}D")
+        raise MappingInputError(f"local poses are {local.dim}D but remote poses are {remote.dim}D")
     # Identical local points must ask for the same target: position and orientation offset.
     p = local.positions
     order = np.lexsort(p.T[::-1])
@@ -146,4 +155,5 @@ def check_fit_data(local: Poses, remote: Poses) -> None:
             raise MappingInputError(
                 f"local poses {i} and {j} have the same position {p[i].tolist()} but different "
                 f"remote targets (position differs by {dp:.3g} m, orientation offset by "
-                f"{dq:.3g} rad); no function can map one point to two")
+                f"{dq:.3g} rad); no function can map one point to two"
+            )

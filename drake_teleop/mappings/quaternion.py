@@ -119,8 +119,10 @@ def from_matrix(R: np.ndarray) -> np.ndarray:
     R = np.asarray(R, dtype=float)
     m00, m11, m22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
     # Shepperd's method: pick the largest of the four candidates for stability.
-    cand = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22,
-                     1 - m00 - m11 + m22], axis=-1)
+    cand = np.stack(
+        [1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22],
+        axis=-1,
+    )
     k = np.argmax(cand, axis=-1)
     s = 2.0 * np.sqrt(np.maximum(np.take_along_axis(cand, k[..., None], -1)[..., 0], 1e-300))
     r21, r12 = R[..., 2, 1], R[..., 1, 2]
@@ -128,14 +130,18 @@ def from_matrix(R: np.ndarray) -> np.ndarray:
     r10, r01 = R[..., 1, 0], R[..., 0, 1]
     q = np.stack(
         [
-            np.select([k == 0, k == 1, k == 2], [s / 4, (r21 - r12) / s, (r02 - r20) / s],
-                      (r10 - r01) / s),
-            np.select([k == 0, k == 1, k == 2], [(r21 - r12) / s, s / 4, (r01 + r10) / s],
-                      (r02 + r20) / s),
-            np.select([k == 0, k == 1, k == 2], [(r02 - r20) / s, (r01 + r10) / s, s / 4],
-                      (r12 + r21) / s),
-            np.select([k == 0, k == 1, k == 2], [(r10 - r01) / s, (r02 + r20) / s,
-                                                 (r12 + r21) / s], s / 4),
+            np.select(
+                [k == 0, k == 1, k == 2], [s / 4, (r21 - r12) / s, (r02 - r20) / s], (r10 - r01) / s
+            ),
+            np.select(
+                [k == 0, k == 1, k == 2], [(r21 - r12) / s, s / 4, (r01 + r10) / s], (r02 + r20) / s
+            ),
+            np.select(
+                [k == 0, k == 1, k == 2], [(r02 - r20) / s, (r01 + r10) / s, s / 4], (r12 + r21) / s
+            ),
+            np.select(
+                [k == 0, k == 1, k == 2], [(r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s], s / 4
+            ),
         ],
         axis=-1,
     )

@@ -51,16 +51,36 @@ def toy_objects() -> list[ToyObject]:
     deg = np.pi / 180
     return [
         ToyObject("circle", _regular(48, 0.045), True, (0.22, 0.75), 0.0, (0.30, 0.82), 30 * deg),
-        ToyObject("triangle", _regular(3, 0.055, np.pi / 2), True, (0.75, 0.78), 10 * deg,
-                  (0.66, 0.70), -35 * deg),
-        ToyObject("rectangle", np.array([[-0.06, -0.03], [0.06, -0.03], [0.06, 0.03],
-                                         [-0.06, 0.03]]), True, (0.50, 0.45), 0.0,
-                  (0.56, 0.52), 55 * deg),
-        ToyObject("star", _star(0.055, 0.024), True, (0.22, 0.22), -10 * deg, (0.31, 0.15),
-                  15 * deg),
-        ToyObject("container", np.array([[-0.05, 0.04], [-0.05, -0.03], [0.05, -0.03],
-                                         [0.05, 0.04]]), False, (0.78, 0.24), 0.0,
-                  (0.74, 0.31), -60 * deg),
+        ToyObject(
+            "triangle",
+            _regular(3, 0.055, np.pi / 2),
+            True,
+            (0.75, 0.78),
+            10 * deg,
+            (0.66, 0.70),
+            -35 * deg,
+        ),
+        ToyObject(
+            "rectangle",
+            np.array([[-0.06, -0.03], [0.06, -0.03], [0.06, 0.03], [-0.06, 0.03]]),
+            True,
+            (0.50, 0.45),
+            0.0,
+            (0.56, 0.52),
+            55 * deg,
+        ),
+        ToyObject(
+            "star", _star(0.055, 0.024), True, (0.22, 0.22), -10 * deg, (0.31, 0.15), 15 * deg
+        ),
+        ToyObject(
+            "container",
+            np.array([[-0.05, 0.04], [-0.05, -0.03], [0.05, -0.03], [0.05, 0.04]]),
+            False,
+            (0.78, 0.24),
+            0.0,
+            (0.74, 0.31),
+            -60 * deg,
+        ),
     ]
 
 
@@ -98,8 +118,11 @@ def toy_poses(n_per_object: int = 1) -> tuple[Poses, Poses, np.ndarray]:
         ly.append(np.full(len(pts), obj.local_yaw))
         ry.append(np.full(len(pts), obj.remote_yaw))
         lab.append(np.full(len(pts), k))
-    return (Poses.from_yaw(np.vstack(lp), np.concatenate(ly)),
-            Poses.from_yaw(np.vstack(rp), np.concatenate(ry)), np.concatenate(lab))
+    return (
+        Poses.from_yaw(np.vstack(lp), np.concatenate(ly)),
+        Poses.from_yaw(np.vstack(rp), np.concatenate(ry)),
+        np.concatenate(lab),
+    )
 
 
 def placed_outline(obj: ToyObject, side: str) -> np.ndarray:
