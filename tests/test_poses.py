@@ -1,5 +1,6 @@
 """Bad input (issue 2 section 5): every case raises a clear error naming the problem."""
 
+import functools
 import json
 import warnings
 
@@ -8,6 +9,7 @@ import pytest
 
 from drake_teleop.mappings import (
     DirectMapping,
+    FlowMapping,
     IterativeMapping,
     MappingFileError,
     MappingInputError,
@@ -89,7 +91,13 @@ def test_planar_poses_need_rotations_about_z():
 
 # ----------------------------------------------------------------------------- fit data
 
-FITS = [IterativeMapping.fit, DirectMapping.fit]
+# The flow gets a tiny step budget: its checks must raise before any training, and if they
+# did not, the test fails in a moment instead of training for minutes.
+FITS = [
+    IterativeMapping.fit,
+    DirectMapping.fit,
+    functools.partial(FlowMapping.fit, max_steps=5, progress=False),
+]
 
 
 @pytest.mark.parametrize("fit", FITS)
