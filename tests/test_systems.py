@@ -365,3 +365,56 @@ def test_impedance_controller_law_on_fixed_state():
         CartesianImpedanceController(
             plant, panda.arm, panda.end_effector_frame, q_nominal=np.zeros(6)
         )
+
+
+def test_impedance_controller_velocity_terms_and_saturation():
+    """Moving arm: ``tau = C v - tau_g + J^T [K_vr (w_d - w); K_v (v_d - v)]``; a far
+    reference saturates each joint at the model's limit (87 Nm joints 1-4, 12 Nm 5-7)."""
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    from drake_teleop.models import PANDA_TAU_MAX, add_panda
+    from drake_teleop.systems import CartesianImpedanceController, ImpedanceGains
+
+    plant = MultibodyPlant(1e-3)
+    panda = add_panda(plant)
+    plant.Finalize()
+    rng = np.random.default_rng(11)
+    q, v = panda.q0 + 0.05, rng.normal(scale=0.3, size=7)
+    pctx = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(pctx, panda.arm, np.r_[q, v])
+    X = panda.end_effector_frame.CalcPoseInWorld(pctx)
+    frame, world = panda.end_effector_frame, plant.world_frame()
+    J = plant.CalcJacobianSpatialVelocity(
+        pctx, JacobianWrtVariable.kV, frame, np.zeros(3), world, world
+    )[:, :7]
+    comp = (plant.CalcBiasTerm(pctx) - plant.CalcGravityGeneralizedForces(pctx))[:7]
+    assert np.abs(plant.CalcBiasTerm(pctx)[:7]).max() > 1e-3  # the Coriolis terms matter
+    pose = np.r_[X.translation(), X.rotation().ToQuaternion().wxyz()]
+    Vd = rng.normal(scale=0.2, size=6)
+
+    def actuation(gains, pose_d):
+        ctrl = CartesianImpedanceController(
+            plant, panda.arm, frame, gains=gains, nullspace_stiffness=0.0
+        )
+        ctx = ctrl.CreateDefaultContext()
+        ctrl.GetInputPort("arm_state").FixValue(ctx, np.r_[q, v])
+        ctrl.GetInputPort("desired_pose").FixValue(ctx, pose_d)
+        ctrl.GetInputPort("desired_velocity").FixValue(ctx, Vd)
+        np.testing.assert_allclose(ctrl.GetOutputPort("ee_velocity").Eval(ctx), J @ v, atol=1e-12)
+        np.testing.assert_array_equal(ctrl.torque_limits, PANDA_TAU_MAX)
+        return ctrl.GetOutputPort("actuation").Eval(ctx)
+
+    gains = ImpedanceGains(kp=100.0, kv=10.0, kpr=8.0, kvr=1.0)
+    dV = Vd - J @ v
+    f = np.r_[gains.kvr * dV[:3], gains.kv * dV[3:]]  # the pose error is zero
+    np.testing.assert_allclose(actuation(gains, pose), comp + J.T @ f, atol=1e-6)
+
+    stiff = ImpedanceGains(kp=5000.0, kv=0.0, kpr=0.0, kvr=0.0)
+    far = pose.copy()
+    far[:3] += [0.3, -0.3, 0.3]
+    raw = comp + J.T @ np.r_[0.0, 0.0, 0.0, stiff.kp * (far[:3] - pose[:3])]
+    assert (np.abs(raw) > PANDA_TAU_MAX).sum() >= 2  # the law asks for more than allowed
+    np.testing.assert_allclose(
+        actuation(stiff, far), np.clip(raw, -PANDA_TAU_MAX, PANDA_TAU_MAX), atol=1e-6
+    )
