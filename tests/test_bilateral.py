@@ -266,3 +266,33 @@ def test_meshcat_shows_both_worlds():
         assert meshcat.HasPath(f"drake/{side}/{side}/panda"), side  # <prefix>/<model>
     names = [s.get_name() for s in handles.diagram.GetSystems()]
     assert sum("meshcat_visualizer" in n for n in names) == 2
+
+
+def test_every_subsystem_named_ports_exported_rates_and_logged_signals():
+    config = BilateralTeleopConfig()
+    handles = MakeBilateralTeleopDiagram(config, IDENTITY, script=demo_script(config))
+    names = [s.get_name() for s in handles.diagram.GetSystems()]
+    # Named by us: no empty or Drake-default (address-based) names, no duplicates.
+    assert all(n and not n.startswith("drake/") for n in names), names
+    assert len(set(names)) == len(names)
+    assert all(s.get_name() in names for s in handles.systems.values())
+    d = handles.diagram
+    exported = {d.get_output_port(i).get_name() for i in range(d.num_output_ports())}
+    loggers = set(handles.loggers)
+    for side in ("local", "remote"):
+        for what in ("ee_pose", "ee_velocity", "reference_pose", "reference_velocity"):
+            assert f"{side}_{what}" in exported and f"{side}_{what}" in loggers
+        assert f"{side}_gripper_width" in exported and f"{side}_gripper_width" in loggers
+        # 1 kHz discrete plants.
+        assert handles.plants[side].time_step() == pytest.approx(1e-3)
+    assert {"operator_wrench", "gripper_command"} <= exported & loggers
+    # Every reference path passes a 100 Hz hold.
+    assert set(handles.holds) == {
+        "local_reference_pose",
+        "local_reference_velocity",
+        "remote_reference_pose",
+        "remote_reference_velocity",
+        "remote_gripper_command",
+    }
+    for hold in handles.holds.values():
+        assert hold.period() == pytest.approx(0.01)
