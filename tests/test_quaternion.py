@@ -120,3 +120,40 @@ def test_yaw_round_trip():
     np.testing.assert_allclose(quat.to_yaw(q), yaw, atol=1e-12)
     np.testing.assert_allclose(quat.to_yaw(-q), yaw, atol=1e-12)
     np.testing.assert_allclose(q[:, 1:3], 0.0)
+
+
+def test_every_function_batches_over_leading_axes(rng):
+    a = quat.normalize(rng.normal(size=(2, 3, 4)))
+    b = quat.normalize(rng.normal(size=(2, 3, 4)))
+    v = rng.normal(size=(2, 3, 3))
+    t = rng.uniform(-1.0, 1.0, size=(2, 3))
+    R = quat.to_matrix(a)
+    batched = {
+        "multiply": quat.multiply(a, b),
+        "conjugate": quat.conjugate(a),
+        "log": quat.log(a),
+        "exp": quat.exp(v),
+        "power": quat.power(a, t),
+        "rotate": quat.rotate(a, v),
+        "distance": quat.distance(a, b),
+        "angle": quat.angle(a, b),
+        "to_matrix": R,
+        "from_matrix": quat.from_matrix(R),
+    }
+    for i in range(2):
+        for j in range(3):
+            single = {
+                "multiply": quat.multiply(a[i, j], b[i, j]),
+                "conjugate": quat.conjugate(a[i, j]),
+                "log": quat.log(a[i, j]),
+                "exp": quat.exp(v[i, j]),
+                "power": quat.power(a[i, j], t[i, j]),
+                "rotate": quat.rotate(a[i, j], v[i, j]),
+                "distance": quat.distance(a[i, j], b[i, j]),
+                "angle": quat.angle(a[i, j], b[i, j]),
+                "to_matrix": quat.to_matrix(a[i, j]),
+                "from_matrix": quat.from_matrix(R[i, j]),
+            }
+            for name, value in single.items():
+                assert batched[name][i, j].shape == np.shape(value), name
+                np.testing.assert_allclose(batched[name][i, j], value, atol=1e-12, err_msg=name)
