@@ -183,6 +183,8 @@ def _tamper(src, dst, change):
         ("missing", "lacks"),
         ("nan", "non-finite"),
         ("bad_spread", "spread"),
+        ("other_version", "format version 99"),
+        ("truncated", "not a readable"),
     ],
 )
 def test_tampered_file_fails_cleanly(toy_fit, tmp_path, how, match):
@@ -197,10 +199,17 @@ def test_tampered_file_fails_cleanly(toy_fit, tmp_path, how, match):
             w = a["a_c0_W0"].copy()
             w[0, 0] = np.nan
             a["a_c0_W0"] = w
-        else:
+        elif how == "bad_spread":
             a["meta"] = np.array(str(a["meta"][()]).replace('"spread": ', '"spread": -'))
+        elif how == "other_version":
+            meta = str(a["meta"][()])
+            assert '"version": 1,' in meta
+            a["meta"] = np.array(meta.replace('"version": 1,', '"version": 99,'))
 
     bad = _tamper(src, tmp_path / f"{how}.npz", change)
+    if how == "truncated":
+        data = src.read_bytes()
+        bad.write_bytes(data[: len(data) // 2])
     with pytest.raises(MappingFileError, match=match):
         load_mapping(bad)
 
