@@ -35,3 +35,16 @@ def test_ci_runs_the_readme_test_command_word_for_word():
     )
     assert test_line in ci
     assert "set -e" in ci  # a failing test fails CI
+
+
+def test_the_readme_library_names_import_from_where_it_says():
+    import drake_teleop.scenarios.bilateral as bilateral
+    import drake_teleop.systems as systems
+
+    first = next(line for line in README.splitlines() if line.startswith("from drake_teleop"))
+    exec(first, {})  # the README's import line works as written
+    drake_side = README[README.index("The Drake side") :]
+    drake_side = drake_side[: drake_side.index("\n\n")]
+    for name in re.findall(r"`([A-Z][A-Za-z]+)[`(]", drake_side):
+        assert hasattr(systems, name) or hasattr(bilateral, name), name
+    assert hasattr(bilateral, "logs_to_dict")
