@@ -60,6 +60,14 @@ class ValveExtension(SceneExtension):
     Attributes:
         valves: ``{"local": [ValveHandles], "remote": [...]}``.
         frictions: the ``ValveFriction`` systems per side.
+        recorder: the :class:`ReplayRecorder` (with an ``animation``), else ``None``.
+
+    Args:
+        scene: the (perturbed) scene to build.
+        local_valves: put the block and valves on the local side too.
+        friction_scale: multiplies the valves' friction torque (a trial's variation).
+        log_period: period (s) of the valve-state loggers.
+        animation: a ``MeshcatAnimation`` to record both worlds into, or ``None``.
     """
 
     def __init__(
