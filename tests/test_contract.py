@@ -232,6 +232,8 @@ def test_backward_velocity_matches_finite_differences(kind, scene):
     v_fd, w_fd = angular_velocity_fd(m.backward, p2, q2, v2, w2, 1e-6)
     assert_close_fd(v, v_fd, KINDS[kind].fd_rtol, "backward linear velocity")
     assert_close_fd(w, w_fd, KINDS[kind].fd_rtol, "backward angular velocity")
+    if local.dim == 2:
+        np.testing.assert_array_equal(w[:, :2], 0.0)
 
 
 @pytest.mark.parametrize("kind", list(KINDS))
