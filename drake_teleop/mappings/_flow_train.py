@@ -237,29 +237,8 @@ def _lm_polish(prob, couplings, log_alpha, S, xs, tol, deadline, iters=30):
     return err, done
 
 
-def train(
-    cls,
-    local,
-    remote,
-    *,
-    coupling_layers,
-    hidden_units,
-    lambdas,
-    jacobian_samples,
-    position_tolerance,
-    orientation_tolerance,
-    max_seconds,
-    max_steps,
-    seed,
-    progress,
-    coupling_hidden_layers,
-    orientation_hidden_layers,
-    orientation_units,
-    scale_bound,
-    learning_rate,
-    polish,
-    callback,
-):
+def train(cls, local, remote, **options):
+    """Fit a ``cls`` (FlowMapping) on one torch thread; ``options`` are ``_train``'s."""
     # The networks are tiny: intra-op threads only add synchronisation, and on a busy
     # machine a thread waiting for a descheduled sibling made a step 12-90x slower (2
     # threads on 2 busy cores; BENCHMARKS.md). One thread also keeps the arithmetic, hence
@@ -267,28 +246,7 @@ def train(
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        return _train(
-            cls,
-            local,
-            remote,
-            coupling_layers=coupling_layers,
-            hidden_units=hidden_units,
-            lambdas=lambdas,
-            jacobian_samples=jacobian_samples,
-            position_tolerance=position_tolerance,
-            orientation_tolerance=orientation_tolerance,
-            max_seconds=max_seconds,
-            max_steps=max_steps,
-            seed=seed,
-            progress=progress,
-            coupling_hidden_layers=coupling_hidden_layers,
-            orientation_hidden_layers=orientation_hidden_layers,
-            orientation_units=orientation_units,
-            scale_bound=scale_bound,
-            learning_rate=learning_rate,
-            polish=polish,
-            callback=callback,
-        )
+        return _train(cls, local, remote, **options)
     finally:
         torch.set_num_threads(threads)
 
