@@ -417,3 +417,41 @@ def test_impedance_controller_velocity_terms_and_saturation():
     np.testing.assert_allclose(
         actuation(stiff, far), np.clip(raw, -PANDA_TAU_MAX, PANDA_TAU_MAX), atol=1e-6
     )
+
+
+def test_impedance_nullspace_posture_term_stays_in_the_null_space():
+    """Off the nominal posture with no Cartesian error, the extra torque is non-zero but
+    projected by ``N^T = I - J^T (J J^T)^-1 J``: ``J tau_null = 0``."""
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    from drake_teleop.models import add_panda
+    from drake_teleop.systems import CartesianImpedanceController
+
+    plant = MultibodyPlant(1e-3)
+    panda = add_panda(plant)
+    plant.Finalize()
+    frame, world = panda.end_effector_frame, plant.world_frame()
+    ctrl = CartesianImpedanceController(plant, panda.arm, frame, nullspace_stiffness=5.0)
+    q = panda.q0 + np.array([0.2, -0.1, 0.3, 0.1, -0.2, 0.1, 0.3])
+    pctx = plant.CreateDefaultContext()
+    plant.SetPositions(pctx, panda.arm, q)
+    X = frame.CalcPoseInWorld(pctx)
+    ctx = ctrl.CreateDefaultContext()
+    ctrl.GetInputPort("arm_state").FixValue(ctx, np.r_[q, np.zeros(7)])
+    ctrl.GetInputPort("desired_pose").FixValue(
+        ctx, np.r_[X.translation(), X.rotation().ToQuaternion().wxyz()]
+    )
+    ctrl.GetInputPort("desired_velocity").FixValue(ctx, np.zeros(6))
+    tau_null = (
+        ctrl.GetOutputPort("actuation").Eval(ctx) + plant.CalcGravityGeneralizedForces(pctx)[:7]
+    )
+    J = plant.CalcJacobianSpatialVelocity(
+        pctx, JacobianWrtVariable.kV, frame, np.zeros(3), world, world
+    )[:, :7]
+    tau0 = 5.0 * (panda.q0 - q)
+    assert np.linalg.norm(tau_null) > 0.1 * np.linalg.norm(tau0)  # the posture spring acts
+    assert np.linalg.norm(J @ tau_null) < 1e-4 * np.linalg.norm(tau0)  # ...only in null(J)
+    # And it is exactly the projection of the posture spring.
+    N_T = np.eye(7) - J.T @ np.linalg.solve(J @ J.T, J)
+    np.testing.assert_allclose(tau_null, N_T @ tau0, atol=1e-5)
