@@ -455,3 +455,18 @@ def test_impedance_nullspace_posture_term_stays_in_the_null_space():
     # And it is exactly the projection of the posture spring.
     N_T = np.eye(7) - J.T @ np.linalg.solve(J @ J.T, J)
     np.testing.assert_allclose(tau_null, N_T @ tau0, atol=1e-5)
+
+
+def test_scripted_operator_hand_target_is_minimum_jerk():
+    goal = RigidTransform(RollPitchYaw(0.0, 0.0, 0.8), [0.2, -0.1, 0.05])
+    diagram, plant, body, op = _floating_body_scene([Waypoint(goal, duration_s=1.0)])
+    sim = Simulator(diagram)
+    op_ctx = op.GetMyContextFromRoot(sim.get_mutable_context())
+    sim.Initialize()
+    for t in (0.25, 0.5, 0.8):
+        sim.AdvanceTo(t)
+        s = 10 * t**3 - 15 * t**4 + 6 * t**5  # minimum-jerk profile, from the start pose
+        target = op.GetOutputPort("hand_target").Eval(op_ctx)
+        np.testing.assert_allclose(target[:3], s * goal.translation(), atol=1e-12)
+        yaw = 2 * np.arctan2(target[6], target[3])  # a rotation about z from the identity
+        assert yaw == pytest.approx(0.8 * s, abs=1e-12)
