@@ -296,3 +296,22 @@ def test_every_subsystem_named_ports_exported_rates_and_logged_signals():
     }
     for hold in handles.holds.values():
         assert hold.period() == pytest.approx(0.01)
+
+
+def test_bilateral_command_takes_a_yaml_config_and_a_saved_mapping(tmp_path):
+    import json
+
+    from drake_teleop.cli import main
+    from drake_teleop.mappings import IterativeMapping
+
+    config_path = tmp_path / "config.yaml"
+    config_path.write_text(yaml_dump_typed(BilateralTeleopConfig(reference_period=0.02)))
+    mapping_path = IterativeMapping.fit(*_fit_data()).save(tmp_path / "m.npz")
+    out = tmp_path / "run"
+    args = ["bilateral", "--duration", "0.2", "--out", str(out), "--no-plots"]
+    assert main([*args, "--config", str(config_path), "--mapping", str(mapping_path)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["mapping"] == "iterative"
+    # Two mappings behind 50 Hz holds for 0.2 s: about 2 x 11 evaluations (2 x 21 at 100 Hz).
+    assert 18 <= summary["mapping_evaluations"] <= 26
+    assert not list(out.glob("*.png"))
