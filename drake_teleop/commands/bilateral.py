@@ -7,6 +7,8 @@ import json
 import time
 from pathlib import Path
 
+from drake_teleop.commands._output import fresh_run_dir
+
 HELP = "simulate the bilateral teleoperation loop (two Pandas, scripted operator) and time it"
 
 _OUTPUTS = ("ee_trajectories.png", "operator_force.png", "summary.json")
@@ -45,12 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _out_dir(out: Path | None, force: bool, plots: bool) -> Path:
     if out is None:
-        stamp = time.strftime("%Y%m%d-%H%M%S")
-        out = Path("runs") / f"bilateral-{stamp}"
-        k = 1
-        while out.exists():
-            out = Path("runs") / f"bilateral-{stamp}-{k}"
-            k += 1
+        out = fresh_run_dir("bilateral")
     names = _OUTPUTS if plots else _OUTPUTS[2:]
     existing = [n for n in names if (out / n).exists()]
     if existing and not force:

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from pathlib import Path
+
+from drake_teleop.commands._output import prepare_out_dir
 
 HELP = "2D toy scene: fit iterative and NN mappings, Table I timings and Fig. 4 figures"
 
@@ -65,24 +66,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--progress", action="store_true", help="show training progress bars")
 
 
-def _out_dir(out: Path | None, force: bool) -> Path:
-    if out is None:
-        stamp = time.strftime("%Y%m%d-%H%M%S")
-        out = Path("runs") / f"toy2d-{stamp}"
-        k = 1
-        while out.exists():
-            out = Path("runs") / f"toy2d-{stamp}-{k}"
-            k += 1
-    out = Path(out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not force:
-        raise SystemExit(
-            f"drake-teleop toy2d: {out} exists and is not empty; choose another "
-            "--out or pass --force to write into it"
-        )
-    out.mkdir(parents=True, exist_ok=True)
-    return out
-
-
 def run(args: argparse.Namespace) -> int:
     ns_list = [1] if args.fast else list(dict.fromkeys(args.ns))
     repeats = min(args.repeats, 100) if args.fast else args.repeats
@@ -96,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     if args.coupling_layers < 1 or args.hidden_units < 1:
         raise SystemExit("drake-teleop toy2d: --coupling-layers and --hidden-units must be >= 1")
     flow_options = {"coupling_layers": args.coupling_layers, "hidden_units": args.hidden_units}
-    out = _out_dir(args.out, args.force)
+    out = prepare_out_dir(args.out, args.force, command="toy2d")
 
     import warnings
 

@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 from pathlib import Path
+
+from drake_teleop.commands._output import prepare_out_dir
 
 HELP = "valve-turning experiment: iterative vs NN vs direct mapping (paper Table II, Fig. 6)"
 
@@ -49,26 +50,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
 
 
-def _out_dir(out: Path | None, force: bool) -> Path:
-    if out is None:
-        stamp = time.strftime("%Y%m%d-%H%M%S")
-        out = Path("runs") / f"valve-{stamp}"
-        k = 1
-        while out.exists():
-            out = Path("runs") / f"valve-{stamp}-{k}"
-            k += 1
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise SystemExit(f"--out {out} exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not force:
-        raise SystemExit(
-            f"--out {out} exists and is not empty; pass --force to write into it "
-            "(files of the same names are replaced)"
-        )
-    out.mkdir(parents=True, exist_ok=True)
-    return out
-
-
 def run(args: argparse.Namespace) -> int:
     if args.trials < 1:
         print("--trials must be at least 1", file=sys.stderr)
@@ -87,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"--valves must be in 1..{n_valves}", file=sys.stderr)
         return 2
     methods = list(V.METHODS) if args.method == "all" else [args.method]
-    out = _out_dir(args.out, args.force)
+    out = prepare_out_dir(args.out, args.force, command="valve")
     print(
         f"valve experiment: scene {scene.name!r}, methods {methods}, {args.trials} trial(s), "
         f"seed {args.seed} -> {out}"
