@@ -216,6 +216,9 @@ def test_valves_and_extensions_are_added_and_logged():
     config.remote.valves = [
         ValveConfig(pose=PoseConfig(xyz=[0.6, 0.2, 0.1], rpy_deg=[0.0, -90.0, 0.0]))
     ]
+    config.remote.obstacles = [
+        BoxConfig(size=[0.1, 0.1, 0.1], pose=PoseConfig(xyz=[0.6, -0.3, 0.05]))
+    ]
     handles = MakeBilateralTeleopDiagram(config, IDENTITY, extensions=[Recorder()])
     assert calls == [
         ("plant", "local", False),
@@ -224,15 +227,31 @@ def test_valves_and_extensions_are_added_and_logged():
         ("connect", "remote", True),
     ]
     assert len(handles.valves["remote"]) == 1 and handles.valves["local"] == []
+    # The valve's moving parts never collide with the world-fixed table and obstacles
+    # (the surface a valve is mounted on); the fingers that turn them still do.
+    plant = handles.plants["remote"]
+    inspector = handles.scene_graphs["remote"].model_inspector()
+    moving = plant.GetCollisionGeometriesForBody(
+        plant.GetBodyByName("valve_handle", handles.valves["remote"][0].instance)
+    )
+    fixed = plant.GetCollisionGeometriesForBody(plant.world_body())
+    finger = plant.GetCollisionGeometriesForBody(
+        plant.GetBodyByName("panda_leftfinger", handles.pandas["remote"].hand)
+    )
+    assert len(moving) >= 2 and len(fixed) == 2 and finger
+    assert all(inspector.CollisionFiltered(a, b) for a in moving for b in fixed)
+    assert not any(inspector.CollisionFiltered(a, b) for a in finger for b in moving + fixed)
     sim = handles.create_simulator()
     handles.valves["remote"][0].joint.set_angle(
         handles.plants["remote"].GetMyMutableContextFromRoot(sim.get_mutable_context()), 0.3
     )
     sim.AdvanceTo(0.2)
     logs = logs_to_dict(handles, sim.get_context())
-    angle = logs["remote_valve0_angle"][:, 0]
+    assert "remote_valve0_angle" not in logs  # one naming scheme: the valve state
+    angle, rate = logs["remote_valve0_state"].T
     # Friction holds the untouched valve where it was put.
     assert angle[-1] == pytest.approx(0.3, abs=1e-3)
+    assert abs(rate[-1]) < 1e-2
 
 
 def test_bilateral_command_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):

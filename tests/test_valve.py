@@ -175,6 +175,30 @@ def test_nn_mapping_is_cached_and_never_overwritten(tmp_path):
     assert V.scene_hash(other, {**V.NN_SETTINGS, **settings}) not in info1["path"]
 
 
+def test_make_config_puts_the_block_and_valves_in_the_side_configs():
+    from drake_teleop.scenarios.valve_run import BLOCK_NAME, make_config
+
+    scene = V.load_scene("default")
+    trial = V.TrialParams(valve_friction_scale=1.2)
+    mapping = V.direct_mapping(scene)
+    config, _ = make_config(scene, "iterative", mapping, trial)
+    for side in ("local", "remote"):
+        cfg, sc = getattr(config, side), getattr(scene, side)
+        assert [b.name for b in cfg.obstacles] == [BLOCK_NAME]
+        assert cfg.obstacles[0].size == sc.block_size
+        assert cfg.obstacles[0].pose.transform().IsNearlyEqualTo(V.to_transform(sc.block), 1e-12)
+        assert [v.name for v in cfg.valves] == ["valve0", "valve1", "valve2", "valve3"]
+        for v, X_WV in zip(cfg.valves, V.valve_transforms(scene, side), strict=True):
+            assert v.pose.transform().IsNearlyEqualTo(X_WV, 1e-12)
+            assert np.isclose(v.params.friction_torque, 1.2 * scene.valve.friction_torque)
+            assert v.params.damping == scene.valve.damping
+    direct, _ = make_config(scene, "direct", mapping, trial)
+    assert direct.local.valves == [] and direct.local.obstacles == []  # removed, as the paper
+    assert len(direct.remote.valves) == 4 and len(direct.remote.obstacles) == 1
+    with pytest.raises(ValueError, match="valve_friction_scale"):
+        make_config(scene, "iterative", mapping, V.TrialParams(valve_friction_scale=-1.0))
+
+
 # ----- metrics --------------------------------------------------------------------------
 
 

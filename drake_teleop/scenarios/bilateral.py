@@ -29,7 +29,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.geometry import Box, Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.geometry import (
+    Box,
+    CollisionFilterDeclaration,
+    GeometrySet,
+    Meshcat,
+    MeshcatVisualizer,
+    MeshcatVisualizerParams,
+    Role,
+)
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlantConfig
 from pydrake.systems.analysis import Simulator
@@ -150,8 +158,9 @@ class SideConfig:
         with_table: add the table (a flag rather than ``table: None``, because Drake's
             YAML dump omits ``None`` fields, which would bring the default table back).
         obstacles: further boxes welded to the world (e.g. to block the robot in tests).
-        valves: valves in this world; each gets a :class:`ValveFriction` and its angle is
-            logged as ``<side>_<name>_angle``.
+        valves: valves in this world; each gets a :class:`ValveFriction`, and its state
+            ``[angle, angular rate]`` is logged as ``<side>_<name>_state``. Their moving
+            parts never collide with the table or the obstacles (why: in ``_add_world``).
     """
 
     base: PoseConfig = field(default_factory=PoseConfig)
@@ -238,7 +247,8 @@ class BilateralTeleopConfig:
 
 
 class SceneExtension:
-    """A hook to add more to each world (issue 5's valves): subclass and override.
+    """A hook to add more to each world (e.g. the valve experiment's replay recorder):
+    subclass and override. Valves belong in :attr:`SideConfig.valves`, not here.
 
     ``add_to_plant`` runs before the side's plant is finalized, ``connect`` after every
     standard system of that side is in the builder (add systems, connect them, add
@@ -307,12 +317,14 @@ class BilateralTeleopDiagram:
         return sim
 
 
-def _box_geometry(plant, box: BoxConfig, name: str) -> None:
+def _box_geometry(plant, box: BoxConfig, name: str):
+    """Registers ``box`` on the world body; returns its collision geometry id."""
     X = box.pose.transform()
     shape = Box(*box.size)
     world = plant.world_body()
-    plant.RegisterCollisionGeometry(world, X, shape, name, CoulombFriction(0.8, 0.6))
+    geometry_id = plant.RegisterCollisionGeometry(world, X, shape, name, CoulombFriction(0.8, 0.6))
     plant.RegisterVisualGeometry(world, X, shape, name, np.array([0.55, 0.45, 0.35, 1.0]))
+    return geometry_id
 
 
 def _add_world(
@@ -332,16 +344,29 @@ def _add_world(
     panda = add_panda(
         plant, name_prefix=side, X_WB=cfg.base.transform(), q0=[*cfg.q0, finger, finger]
     )
+    boxes = []
     if cfg.with_table:
-        _box_geometry(plant, cfg.table, cfg.table.name or "table")
+        boxes.append(_box_geometry(plant, cfg.table, cfg.table.name or "table"))
     for i, box in enumerate(cfg.obstacles):
-        _box_geometry(plant, box, box.name or f"box{i}")
+        boxes.append(_box_geometry(plant, box, box.name or f"box{i}"))
     valves = [
         add_valve(
             plant, name=f"{side}_{v.name or f'valve{i}'}", X_WV=v.pose.transform(), params=v.params
         )
         for i, v in enumerate(cfg.valves)
     ]
+    if valves and boxes:
+        # A valve stands on world-fixed scenery (the valve experiment's block is an
+        # obstacle box); its stem passes through a hole the box geometry does not model,
+        # and a tilted valve's hub dips into the surface it is mounted on. So the moving
+        # parts (hub and bar) never collide with the table or obstacles; the gripper's
+        # fingers, which turn them, still do.
+        handles = plant.CollectRegisteredGeometries(
+            [plant.GetBodyByName("valve_handle", v.instance) for v in valves]
+        )
+        scene_graph.collision_filter_manager().Apply(
+            CollisionFilterDeclaration().ExcludeBetween(GeometrySet(boxes), handles)
+        )
     for ext in extensions:
         ext.add_to_plant(side, plant, cfg)
     plant.Finalize()
@@ -369,7 +394,7 @@ def MakeBilateralTeleopDiagram(
             ``config.meshcat_offset``
             (visualizer prefixes ``drake/local`` and ``drake/remote``, relative to
             Meshcat's ``/drake`` root).
-        extensions: hooks that add more to each world (e.g. valves).
+        extensions: hooks that add more to each world (e.g. a replay recorder).
 
     Returns:
         The diagram and its handles. Simulate with ``handles.create_simulator()``, or call
@@ -505,9 +530,9 @@ def MakeBilateralTeleopDiagram(
         log(grippers[side].GetOutputPort("width"), f"{side}_gripper_width", config.log_period)
         builder.ExportOutput(grippers[side].GetOutputPort("width"), f"{side}_gripper_width")
         for valve in valves[side]:
+            # [angle, angular rate] (rad, rad/s), what the valve metrics need.
             name = plant.GetModelInstanceName(valve.instance)
-            friction = systems[f"{name}_friction"]
-            log(friction.GetOutputPort("angle"), f"{name}_angle", config.log_period)
+            log(plant.get_state_output_port(valve.instance), f"{name}_state", config.log_period)
     log(width_port, "gripper_command", config.log_period)
     builder.ExportOutput(width_port, "gripper_command")
     if operator is not None:

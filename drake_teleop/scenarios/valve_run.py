@@ -1,10 +1,12 @@
 """Running the valve experiment: the bilateral diagram with valves, trials, outputs.
 
-:func:`run_trial` builds the bilateral teleoperation diagram
-(:func:`drake_teleop.scenarios.bilateral.MakeBilateralTeleopDiagram`) with a
-:class:`ValveExtension` that puts each side's block and valves (with their friction) into
-its plant, drives the local robot with the scripted operator's closed-loop valve-turning
-plan, simulates until the operator is done, and returns the trial's metrics and arrays.
+:func:`make_config` turns a (perturbed) scene into the bilateral config: each side's block
+as an obstacle box and its valves as :class:`~drake_teleop.scenarios.bilateral.ValveConfig`
+s, which :func:`drake_teleop.scenarios.bilateral.MakeBilateralTeleopDiagram` builds, wires
+(friction) and logs (``<side>_valve<i>_state``). :func:`run_trial` builds that diagram
+(with a :class:`ReplayExtension` when drawing in Meshcat), drives the local robot with the
+scripted operator's closed-loop valve-turning plan, simulates until the operator is done,
+and returns the trial's metrics and arrays.
 :func:`run_experiment` runs methods x trials and writes ``summary.json``, the logs
 (``.npz``) and the figures.
 """
@@ -33,8 +35,10 @@ from drake_teleop.scenarios.valve_metrics import (
 )
 
 __all__ = [
-    "ValveExtension",
+    "BLOCK_NAME",
+    "ReplayExtension",
     "format_table",
+    "has_local_valves",
     "make_config",
     "remote_start_configuration",
     "run_experiment",
@@ -46,107 +50,41 @@ __all__ = [
 GRIPPER_KP = 3000.0
 GRIPPER_KD = 10.0
 
-#: Colour of the blocks the valves stand on.
-BLOCK_RGBA = np.array([0.55, 0.45, 0.35, 1.0])
+#: Name of the block (an obstacle box) the valves stand on.
+BLOCK_NAME = "valve_block"
 
 
-class ValveExtension(SceneExtension):
-    """Adds a side's block and valves to its plant, and their friction and angle loggers.
+def has_local_valves(method: str) -> bool:
+    """Whether the local side has the block and valves: not for the direct baseline, whose
+    local valves are removed, as the paper removed them."""
+    return method != "direct"
 
-    With ``local_valves=False`` (the direct baseline) the local side gets neither block
-    nor valves, as the paper removed them. With an ``animation`` (a ``MeshcatAnimation``)
-    it also adds a :class:`ReplayRecorder` of both worlds.
+
+class ReplayExtension(SceneExtension):
+    """Adds a :class:`ReplayRecorder` of both worlds, recording into ``animation``.
 
     Attributes:
-        valves: ``{"local": [ValveHandles], "remote": [...]}``.
-        frictions: the ``ValveFriction`` systems per side.
-        recorder: the :class:`ReplayRecorder` (with an ``animation``), else ``None``.
+        recorder: the :class:`ReplayRecorder`, once the diagram is built.
 
     Args:
-        scene: the (perturbed) scene to build.
-        local_valves: put the block and valves on the local side too.
-        friction_scale: multiplies the valves' friction torque (a trial's variation).
-        log_period: period (s) of the valve-state loggers.
-        animation: a ``MeshcatAnimation`` to record both worlds into, or ``None``.
+        animation: a ``MeshcatAnimation`` to record both worlds into.
     """
 
-    def __init__(
-        self,
-        scene: V.ValveSceneConfig,
-        *,
-        local_valves: bool = True,
-        friction_scale: float = 1.0,
-        log_period: float = 0.01,
-        animation=None,
-    ):
-        if not np.isfinite(friction_scale) or friction_scale < 0:
-            raise ValueError(f"friction_scale must be >= 0, got {friction_scale}")
-        self.scene = scene
-        self.local_valves = local_valves
-        self.params = dataclasses.replace(
-            scene.valve, friction_torque=scene.valve.friction_torque * friction_scale
-        )
-        self.log_period = log_period
+    def __init__(self, animation):
         self.animation = animation
         self.recorder = None
-        self.valves: dict[str, list] = {"local": [], "remote": []}
-        self.frictions: dict[str, list] = {"local": [], "remote": []}
-
-    def has_valves(self, side: str) -> bool:
-        return side == "remote" or self.local_valves
-
-    def add_to_plant(self, side, plant, side_config) -> None:
-        from pydrake.geometry import Box, CollisionFilterDeclaration, GeometrySet
-        from pydrake.multibody.parsing import Parser
-        from pydrake.multibody.plant import CoulombFriction
-
-        from drake_teleop.models import add_valve
-
-        if not self.has_valves(side):
-            return
-        sc = getattr(self.scene, side)
-        X_WK = V.to_transform(sc.block)
-        shape = Box(*sc.block_size)
-        block_id = plant.RegisterCollisionGeometry(
-            plant.world_body(), X_WK, shape, "valve_block", CoulombFriction(0.8, 0.6)
-        )
-        plant.RegisterVisualGeometry(plant.world_body(), X_WK, shape, "valve_block", BLOCK_RGBA)
-        parser = Parser(plant)
-        for i, X_WV in enumerate(V.valve_transforms(self.scene, side)):
-            self.valves[side].append(
-                add_valve(plant, parser, name=f"{side}_valve{i}", X_WV=X_WV, params=self.params)
-            )
-        # A tilted valve's hub dips into the block it stands on; in reality the stem goes
-        # through a hole, so the moving parts must not touch the block.
-        handles = plant.CollectRegisteredGeometries(
-            [plant.GetBodyByName("valve_handle", v.instance) for v in self.valves[side]]
-        )
-        parser.scene_graph().collision_filter_manager().Apply(
-            CollisionFilterDeclaration().ExcludeBetween(GeometrySet(block_id), handles)
-        )
 
     def connect(self, side, builder, plant, loggers) -> None:
-        from pydrake.systems.primitives import LogVectorOutput
-
-        from drake_teleop.systems.valve import add_valve_friction
-
-        for i, valve in enumerate(self.valves[side]):
-            friction = add_valve_friction(builder, plant, valve)
-            self.frictions[side].append(friction)
-            logger = LogVectorOutput(
-                plant.get_state_output_port(valve.instance), builder, self.log_period
+        if side != "remote":  # both scene graphs are in the builder by now
+            return
+        graphs = {s.get_name(): s for s in builder.GetSystems()}
+        self.recorder = builder.AddSystem(ReplayRecorder(self.animation))
+        self.recorder.set_name("replay_recorder")
+        for k in ("local", "remote"):
+            builder.Connect(
+                graphs[f"{k}_scene_graph"].get_query_output_port(),
+                self.recorder.GetInputPort(f"{k}_query"),
             )
-            logger.set_name(f"{side}_valve{i}_logger")
-            loggers[f"{side}_valve{i}_state"] = logger
-        if side == "remote" and self.animation is not None:
-            graphs = {s.get_name(): s for s in builder.GetSystems()}
-            self.recorder = builder.AddSystem(ReplayRecorder(self.animation))
-            self.recorder.set_name("replay_recorder")
-            for k in ("local", "remote"):
-                builder.Connect(
-                    graphs[f"{k}_scene_graph"].get_query_output_port(),
-                    self.recorder.GetInputPort(f"{k}_query"),
-                )
 
 
 def remote_start_configuration(config, mapping, X_WE_local):
@@ -189,25 +127,58 @@ def make_config(
     *,
     log_period: float = 0.01,
 ):
-    """The bilateral config of one trial: the paper's gains, the trial's operator."""
+    """The bilateral config of one trial: the paper's gains, the trial's operator, and the
+    scene's block and valves.
+
+    Each side with valves (both, except the direct baseline's local side:
+    :func:`has_local_valves`) gets the block as an obstacle box named
+    :data:`BLOCK_NAME` and the valves ``valve0``, ``valve1``, ... at
+    :func:`valve.valve_transforms`, their friction torque scaled by the trial's
+    ``valve_friction_scale``.
+
+    Raises:
+        ValueError: a negative or non-finite ``trial.valve_friction_scale``.
+    """
+    from pydrake.math import RollPitchYaw
+
     from drake_teleop.scenarios.bilateral import (
         BilateralTeleopConfig,
+        BoxConfig,
         GripperConfig,
         PoseConfig,
         SideConfig,
+        ValveConfig,
         ee_pose,
     )
 
-    def side(s: V.ValveSideConfig, gain_scale):
-        return SideConfig(
+    scale = trial.valve_friction_scale
+    if not np.isfinite(scale) or scale < 0:
+        raise ValueError(f"valve_friction_scale must be >= 0, got {scale}")
+    params = dataclasses.replace(scene.valve, friction_torque=scene.valve.friction_torque * scale)
+
+    def pose(X):
+        rpy = np.rad2deg(RollPitchYaw(X.rotation()).vector())
+        return PoseConfig(xyz=X.translation().tolist(), rpy_deg=rpy.tolist())
+
+    def side(name: str, gain_scale):
+        s: V.ValveSideConfig = getattr(scene, name)
+        cfg = SideConfig(
             base=PoseConfig(xyz=list(s.base.xyz), rpy_deg=list(s.base.rpy_deg)),
             gain_scale=gain_scale,
             gripper=GripperConfig(kp=GRIPPER_KP, kd=GRIPPER_KD),
         )
+        if name == "remote" or has_local_valves(method):
+            block = PoseConfig(xyz=list(s.block.xyz), rpy_deg=list(s.block.rpy_deg))
+            cfg.obstacles = [BoxConfig(size=list(s.block_size), pose=block, name=BLOCK_NAME)]
+            cfg.valves = [
+                ValveConfig(pose=pose(X_WV), params=dataclasses.replace(params), name=f"valve{i}")
+                for i, X_WV in enumerate(V.valve_transforms(scene, name))
+            ]
+        return cfg
 
     config = BilateralTeleopConfig(
-        local=side(scene.local, 0.1),
-        remote=side(scene.remote, 1.0),
+        local=side("local", 0.1),
+        remote=side("remote", 1.0),
         log_period=log_period,
         reference_log_period=log_period,
     )
@@ -222,8 +193,12 @@ def make_config(
     return config, X_WE0
 
 
-def trial_arrays(logs: dict, ext: ValveExtension, scene: V.ValveSceneConfig, method: str) -> dict:
-    """The arrays the metrics and plots use, from ``logs_to_dict``'s output."""
+def trial_arrays(logs: dict, scene: V.ValveSceneConfig, method: str) -> dict:
+    """The arrays the metrics and plots use, from ``logs_to_dict``'s output.
+
+    A side's valve angles come from its ``<side>_valve<i>_state`` logs; a side without
+    valves (the direct baseline's local side) gets NaN angles.
+    """
     from drake_teleop.models import PANDA_TAU_MAX
 
     t = logs["local_ee_pose_t"]
@@ -236,10 +211,14 @@ def trial_arrays(logs: dict, ext: ValveExtension, scene: V.ValveSceneConfig, met
 
     angles = {}
     for side in ("local", "remote"):
-        if ext.has_valves(side):
-            angles[side] = np.stack([at(f"{side}_valve{i}_state")[:, 0] for i in range(n)], axis=1)
-        else:
+        names = [f"{side}_valve{i}_state" for i in range(n)]
+        logged = [name in logs for name in names]
+        if all(logged):
+            angles[side] = np.stack([at(name)[:, 0] for name in names], axis=1)
+        elif not any(logged):
             angles[side] = np.full((len(t), n), np.nan)
+        else:
+            raise KeyError(f"only some of the {side} valves are logged: {logged}")
     tau = np.concatenate(
         [np.abs(at(f"{s}_joint_torque")) / PANDA_TAU_MAX for s in ("local", "remote")], axis=1
     )
@@ -308,17 +287,12 @@ def run_trial(
         t0 = time.perf_counter()
         mapping, fit_info = V.fit_mapping(method, sc, cache_dir=None if use_cache else False)
         fit_info = {**fit_info, "fit_wall_s": time.perf_counter() - t0}
-    animation = None
+    animation, extensions = None, []
     if meshcat is not None:
         from pydrake.geometry import MeshcatAnimation
 
         animation = MeshcatAnimation(frames_per_second=25)
-    ext = ValveExtension(
-        sc,
-        local_valves=method != "direct",
-        friction_scale=trial.valve_friction_scale,
-        animation=animation,
-    )
+        extensions.append(ReplayExtension(animation))
     config, X_WE0 = make_config(sc, method, mapping, trial)
     goals = V.task_script(
         V.operator_targets(method, sc),
@@ -332,7 +306,7 @@ def run_trial(
     if t_max is None:
         t_max = sum(w.duration_s + w.timeout_s for w in script) + 1.0
     handles = MakeBilateralTeleopDiagram(
-        config, mapping, script=script, meshcat=meshcat, extensions=[ext]
+        config, mapping, script=script, meshcat=meshcat, extensions=extensions
     )
     sim = handles.create_simulator()
     ctx = sim.get_mutable_context()
@@ -349,12 +323,13 @@ def run_trial(
     # Half a second more, so the logs show the valves at rest after the release.
     sim.AdvanceTo(t_done + 0.5)
     if animation is not None:
-        _check_replay_paths(meshcat, ext.recorder, ext.recorder.GetMyContextFromRoot(ctx))
+        recorder = extensions[0].recorder
+        _check_replay_paths(meshcat, recorder, recorder.GetMyContextFromRoot(ctx))
         meshcat.SetAnimation(animation)
         if replay_html is not None:
             Path(replay_html).write_text(meshcat.StaticHtml())
     logs = logs_to_dict(handles, ctx)
-    arrays = trial_arrays(logs, ext, sc, method)
+    arrays = trial_arrays(logs, sc, method)
     metrics = trial_metrics(arrays, t_end=t_done, valves=valves)
     fwd, bwd = handles.forward_mapping, handles.backward_mapping
     calls = fwd.eval_count + bwd.eval_count
