@@ -14,12 +14,14 @@ from drake_teleop.mappings.base import (
     register_mapping,
 )
 from drake_teleop.mappings.direct import DirectMapping
+from drake_teleop.mappings.flow import FlowMapping
 from drake_teleop.mappings.iterative import IterativeMapping
 from drake_teleop.mappings.poses import MappingInputError, Poses, check_fit_data
 
 __all__ = [
     "DirectMapping",
     "FitReport",
+    "FlowMapping",
     "IterativeMapping",
     "Mapping",
     "MappingFileError",
@@ -31,12 +33,3 @@ __all__ = [
     "quaternion",
     "register_mapping",
 ]
-
-# FlowMapping registers itself on import; it is added here once it exists.
-try:
-    from drake_teleop.mappings.flow import FlowMapping  # noqa: F401
-
-    __all__.append("FlowMapping")
-except ImportError as _e:  # pragma: no cover
-    if "drake_teleop.mappings.flow" not in str(_e):
-        raise
