@@ -48,6 +48,14 @@ def _qmul(aw, ax, ay, az, bw, bx, by, bz):
 
 
 @njit(cache=True)
+def _power(rx, ry, rz, rn, k):
+    """``v ** k = exp(k log v)`` for ``log v = (rx, ry, rz)`` of norm ``rn > 0``."""
+    ang = k * rn
+    s = math.sin(ang) / rn
+    return math.cos(ang), s * rx, s * ry, s * rz
+
+
+@njit(cache=True)
 def _rotate(qw, qx, qy, qz, vx, vy, vz):
     tx = 2.0 * (qy * vz - qz * vy)
     ty = 2.0 * (qz * vx - qx * vz)
@@ -93,18 +101,8 @@ def pose(L, P, Q, apply):
             if rn > 0.0:
                 e = L[j, cr2] * _dist2(L, j, cc2, z, D)
                 if e < _SKIP:
-                    ang = math.exp(-e) * rn
-                    s = math.sin(ang) / rn
-                    gw, gx, gy, gz = _qmul(
-                        math.cos(ang),
-                        s * L[j, cr],
-                        s * L[j, cr + 1],
-                        s * L[j, cr + 2],
-                        gw,
-                        gx,
-                        gy,
-                        gz,
-                    )
+                    fw, fx, fy, fz = _power(L[j, cr], L[j, cr + 1], L[j, cr + 2], rn, math.exp(-e))
+                    gw, gx, gy, gz = _qmul(fw, fx, fy, fz, gw, gx, gy, gz)
             rho1sq = L[j, cr1]
             if rho1sq > 0.0:
                 e = rho1sq * _dist2(L, j, 0, z, D)
@@ -187,18 +185,8 @@ def inverse_pose(L, P2, Q2, apply):
             if rn > 0.0:
                 e = L[j, cr2] * _dist2(L, j, cc2, z, D)
                 if e < _SKIP:
-                    ang = math.exp(-e) * rn
-                    s = math.sin(ang) / rn
-                    gw, gx, gy, gz = _qmul(
-                        gw,
-                        gx,
-                        gy,
-                        gz,
-                        math.cos(ang),
-                        s * L[j, cr],
-                        s * L[j, cr + 1],
-                        s * L[j, cr + 2],
-                    )
+                    fw, fx, fy, fz = _power(L[j, cr], L[j, cr + 1], L[j, cr + 2], rn, math.exp(-e))
+                    gw, gx, gy, gz = _qmul(gw, gx, gy, gz, fw, fx, fy, fz)
         if apply:
             gw, gx, gy, gz = _qmul(gw, -gx, -gy, -gz, Q2[i, 0], Q2[i, 1], Q2[i, 2], Q2[i, 3])
         G[i, 0] = gw
@@ -238,9 +226,7 @@ def derivatives(L, P):
                 e = L[j, cr2] * _dist2(L, j, cc2, z, D)
                 if e < _SKIP:
                     k = math.exp(-e)
-                    ang = k * rn
-                    s = math.sin(ang) / rn
-                    fw, fx, fy, fz = math.cos(ang), s * L[j, cr], s * L[j, cr + 1], s * L[j, cr + 2]
+                    fw, fx, fy, fz = _power(L[j, cr], L[j, cr + 1], L[j, cr + 2], rn, k)
                     gw, gx, gy, gz = _qmul(fw, fx, fy, fz, gw, gx, gy, gz)
                     c = -2.0 * L[j, cr2] * k
                     for b in range(D):
@@ -297,9 +283,7 @@ def forward_velocity(L, P, V, Wang):
                 e = L[j, cr2] * _dist2(L, j, cc2, z, D)
                 if e < _SKIP:
                     k = math.exp(-e)
-                    ang = k * rn
-                    s = math.sin(ang) / rn
-                    fw, fx, fy, fz = math.cos(ang), s * L[j, cr], s * L[j, cr + 1], s * L[j, cr + 2]
+                    fw, fx, fy, fz = _power(L[j, cr], L[j, cr + 1], L[j, cr + 2], rn, k)
                     gw, gx, gy, gz = _qmul(fw, fx, fy, fz, gw, gx, gy, gz)
                     acc = 0.0
                     for a in range(D):
@@ -388,18 +372,8 @@ def backward_velocity(L, P2, V2, W2):
                     ox += tx
                     oy += ty
                     oz += tz
-                    ang = k * rn
-                    s = math.sin(ang) / rn
-                    gw, gx, gy, gz = _qmul(
-                        gw,
-                        gx,
-                        gy,
-                        gz,
-                        math.cos(ang),
-                        s * L[j, cr],
-                        s * L[j, cr + 1],
-                        s * L[j, cr + 2],
-                    )
+                    fw, fx, fy, fz = _power(L[j, cr], L[j, cr + 1], L[j, cr + 2], rn, k)
+                    gw, gx, gy, gz = _qmul(gw, gx, gy, gz, fw, fx, fy, fz)
         # w = R(g)^T (w2 - W v).
         wx, wy, wz = _rotate(gw, -gx, -gy, -gz, W2[i, 0] - ox, W2[i, 1] - oy, W2[i, 2] - oz)
         Wout[i, 0] = wx
@@ -425,18 +399,8 @@ def _objective(rotation, x, X, d2, dirv):
         rho2sq = math.exp(2.0 * x)
         rn = math.sqrt(dirv[0] * dirv[0] + dirv[1] * dirv[1] + dirv[2] * dirv[2])
         for i in range(N):
-            ang = math.exp(-rho2sq * d2[i]) * rn
-            s = math.sin(ang) / rn
-            qw, qx, qy, qz = _qmul(
-                math.cos(ang),
-                s * dirv[0],
-                s * dirv[1],
-                s * dirv[2],
-                X[i, 0],
-                X[i, 1],
-                X[i, 2],
-                X[i, 3],
-            )
+            fw, fx, fy, fz = _power(dirv[0], dirv[1], dirv[2], rn, math.exp(-rho2sq * d2[i]))
+            qw, qx, qy, qz = _qmul(fw, fx, fy, fz, X[i, 0], X[i, 1], X[i, 2], X[i, 3])
             total += _half_angle(qw, qx, qy, qz)
     else:
         D = X.shape[1]
@@ -646,17 +610,9 @@ def fit_layers(
             L[j, crn] = rn
             L[j, cr2] = rho2sq
             for i in range(N):
-                ang = math.exp(-rho2sq * d2[i]) * rn
-                s = math.sin(ang) / rn
+                fw, fx, fy, fz = _power(r[0], r[1], r[2], rn, math.exp(-rho2sq * d2[i]))
                 Zq[i, 0], Zq[i, 1], Zq[i, 2], Zq[i, 3] = _qmul(
-                    math.cos(ang),
-                    s * r[0],
-                    s * r[1],
-                    s * r[2],
-                    Zq[i, 0],
-                    Zq[i, 1],
-                    Zq[i, 2],
-                    Zq[i, 3],
+                    fw, fx, fy, fz, Zq[i, 0], Zq[i, 1], Zq[i, 2], Zq[i, 3]
                 )
         if mean_p > tol_p:
             m = np.argmax(ep)
