@@ -12,6 +12,7 @@ from test_contract import fit_errors
 
 from drake_teleop.mappings import FlowMapping, MappingFileError, MappingInputError, load_mapping
 from drake_teleop.mappings import quaternion as quat
+from drake_teleop.mappings._flow_torch import torch_forward, torch_rotvec
 from drake_teleop.scenarios.toy2d import toy_poses
 
 # The toy fit asks for the paper's K = 4 coupling layers explicitly, so the report's count
@@ -71,11 +72,11 @@ def test_analytic_jacobian_matches_autograd(dim):
     J = m.jacobian(X)
     for x, Jx in zip(X, J, strict=True):
         Ja = torch.autograd.functional.jacobian(
-            lambda t: m.torch_forward(t[None])[0], torch.tensor(x)
+            lambda t: torch_forward(m, t[None])[0], torch.tensor(x)
         )
         np.testing.assert_allclose(Jx, Ja.numpy(), rtol=1e-12, atol=1e-12)
     # The torch training path computes the same closed-form J.
-    _, Jt = m.torch_forward(torch.tensor(X), with_jac=True)
+    _, Jt = torch_forward(m, torch.tensor(X), with_jac=True)
     np.testing.assert_allclose(J, Jt.numpy(), rtol=1e-12, atol=1e-12)
 
 
@@ -154,8 +155,8 @@ def test_fast_path_equals_torch_model(dim, n, toy_fit):
     X = points(dim, n, seed=6)
     p2, g = m._pose(X)
     with torch.no_grad():
-        pt = m.torch_forward(torch.tensor(X)).numpy()
-        r = m.torch_rotvec(torch.tensor(X)).numpy()
+        pt = torch_forward(m, torch.tensor(X)).numpy()
+        r = torch_rotvec(m, torch.tensor(X)).numpy()
     np.testing.assert_allclose(p2, pt, rtol=0, atol=1e-9)
     rho = 0.5 * np.pi * (np.concatenate([np.zeros((len(X), 2)), r], 1) if dim == 2 else r)
     np.testing.assert_allclose(g, quat.exp(rho), rtol=0, atol=1e-9)

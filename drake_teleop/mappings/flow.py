@@ -16,50 +16,23 @@ Orientation: a fully connected tanh network ``x -> r`` and ``g(x) = exp(pi/2 r)`
 ``r_i = (2/pi) log(q'_i * conj(q_i))``. In 2D ``r`` is the z component only, so ``g`` is
 always a rotation about z.
 
-Training minimises the paper's ``Q = Q1 + Q2``::
-
-    Q1 = mean_i ||phi_x(x_i) - x'_i|| + lambda1 mean_s ||J(x_s) - alpha I||_F
-    Q2 = sum_i w_i d(g(x_i) q_i, q'_i) / sum_i w_i + lambda2 mean_s d(g(x_s), 1)
-         + lambda3 mean_n w_n^2
-
-(``w_i`` the poses' ``orientation_weights``: 1 for every point unless some are via-points
-with a free orientation, weight 0; the paper's plain mean is the all-ones case)
-
-with ``x_s ~ N(mu_A, 3 Sigma_A)`` redrawn every step and ``alpha = exp(log_alpha) > 0``
-trainable. Why it trains in seconds rather than the paper's hours:
-
-* the Jacobian is propagated in closed form through the layers together with the points
-  (forward-mode through the tiny MLPs), so the penalty costs one extra batch, not a
-  ``vmap(jacrev)``;
-* both networks start as the identity (zero last layers) on coordinates normalised by the
-  local data's centre and spread, with the mean offset of the data added back;
-* Adam whose learning rate halves on plateaus, then a Levenberg-Marquardt polish of the
-  position flow on the same objective written as iteratively reweighted least squares
-  (the mean of norms is a sum of squares with weights ``1 / ||e||``), which halved the
-  training time for N_s = 10 on the toy scene (BENCHMARKS.md);
-* float64 throughout (the networks are tiny, so it costs little and the polish needs it);
-* one torch thread while fitting (restored afterwards): with torch's default of one
-  thread per core a step was 12-90x slower on a busy 2-core machine.
-
-Training is deterministic for a seed. ``max_steps`` (Adam steps plus Levenberg-Marquardt
-iterations) is a budget that gives the same result on any load; ``max_seconds`` is a
-wall-clock safety net.
+Training (``_flow_train``, which alone imports torch) minimises the paper's ``Q = Q1 + Q2``;
+its docstring gives the objective and why it takes seconds rather than the paper's hours.
 
 Evaluation uses the weights copied into one NumPy vector and numba-compiled loops
 (``_flow_kernels``) for small batches, vectorised NumPy for large ones, no autograd;
-``torch`` is imported only to fit. The NumPy/torch functions ``_flow`` and ``_mlp`` below
+``torch`` is imported only to fit. The NumPy/torch functions ``_flow`` and ``_mlp`` of ``_flow_net``
 are the same maths written with array ops: training runs them under torch, large batches
 under NumPy, and the tests hold the compiled path to them.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from drake_teleop.mappings import _flow_kernels as _kernels
 from drake_teleop.mappings import quaternion as quat
+from drake_teleop.mappings._flow_checks import check_fit_arguments, check_networks
 from drake_teleop.mappings._flow_net import (
     DEFAULT_SCALE_BOUND,
     _flow,
@@ -69,7 +42,7 @@ from drake_teleop.mappings._flow_net import (
     _skew,
 )
 from drake_teleop.mappings.base import FitReport, Mapping, MappingFileError, register_mapping
-from drake_teleop.mappings.poses import MappingInputError, Poses, check_fit_data
+from drake_teleop.mappings.poses import Poses
 
 
 @register_mapping
@@ -119,40 +92,8 @@ class FlowMapping(Mapping):
         self._offset = np.asarray(offset, float).reshape(dim)
         self._alpha = float(alpha)
         self._S = float(scale_bound)
-        self._check()
+        check_networks(self)
         self._packed = _kernels.pack(self._couplings + [self._orientation])
-
-    def _check(self):
-        D = self._dim
-        if not (self._spread > 0 and math.isfinite(self._spread)):
-            raise MappingFileError(f"spread must be positive, got {self._spread}")
-        if not (self._S > 0 and math.isfinite(self._S)):
-            raise MappingFileError(f"scale_bound must be positive, got {self._S}")
-        if not self._couplings:
-            raise MappingFileError("a flow needs at least one coupling layer")
-
-        def chain(layers, n_in, n_out, what):
-            if not layers:
-                raise MappingFileError(f"{what} has no layers")
-            width = n_in
-            for j, (W, b) in enumerate(layers):
-                if W.ndim != 2 or W.shape[1] != width or b.shape != (W.shape[0],):
-                    raise MappingFileError(
-                        f"{what} layer {j}: weight {W.shape} / bias {b.shape} "
-                        f"do not fit an input of width {width}"
-                    )
-                if not (np.isfinite(W).all() and np.isfinite(b).all()):
-                    raise MappingFileError(f"{what} layer {j} has non-finite weights")
-                width = W.shape[0]
-            if width != n_out:
-                raise MappingFileError(f"{what} outputs {width} values, expected {n_out}")
-
-        for k, layers in enumerate(self._couplings):
-            chain(layers, D - 1, 2, f"coupling {k}")
-        chain(self._orientation, D, 1 if D == 2 else 3, "orientation network")
-        for name, v in (("center", self._center), ("offset", self._offset)):
-            if not np.isfinite(v).all():
-                raise MappingFileError(f"{name} is not finite")
 
     # ----- evaluation (NumPy) -----
     def _normalise(self, p):
@@ -358,41 +299,6 @@ class FlowMapping(Mapping):
                 raise
             raise MappingFileError(f"flow mapping data is malformed: {e}") from e
 
-    # ----- torch view (training and tests) -----
-    def torch_parameters(self):
-        """The weights as float64 torch tensors: ``(couplings, orientation)`` lists of
-        ``(W, b)``, for checking the NumPy path against autograd."""
-        import torch
-
-        def t(a):
-            return torch.tensor(a, dtype=torch.float64)
-
-        return (
-            [[(t(W), t(b)) for W, b in layers] for layers in self._couplings],
-            [(t(W), t(b)) for W, b in self._orientation],
-        )
-
-    def torch_forward(self, p, with_jac=False):
-        """``phi_x`` (and ``J``) evaluated with torch ops on a torch (M, D) tensor."""
-        import torch
-
-        cp, _ = self.torch_parameters()
-        c = torch.tensor(self._center)
-        xn = (p - c) / self._spread
-        out = _flow(torch, cp, self._S, xn, with_jac)
-        off = c + torch.tensor(self._offset)
-        if with_jac:
-            return out[0] * self._spread + off, out[1]
-        return out * self._spread + off
-
-    def torch_rotvec(self, p):
-        """``r(x)`` (the network output, (M, 1) in 2D) with torch ops."""
-        import torch
-
-        _, op = self.torch_parameters()
-        xn = (p - torch.tensor(self._center)) / self._spread
-        return _mlp(torch, op, xn)[0]
-
     # ----- fitting -----
     @classmethod
     def fit(
@@ -457,59 +363,24 @@ class FlowMapping(Mapping):
             The best mapping found; its ``fit_report`` says whether it converged. Ctrl-C
             (``KeyboardInterrupt``) returns the best mapping so far, not converged.
         """
-        check_fit_data(local, remote)
-        for name, v, lo in (
-            ("coupling_layers", coupling_layers, 1),
-            ("hidden_units", hidden_units, 1),
-            ("jacobian_samples", jacobian_samples, 1),
-            ("coupling_hidden_layers", coupling_hidden_layers, 1),
-            ("orientation_hidden_layers", orientation_hidden_layers, 1),
-            ("orientation_units", orientation_units, 1),
-        ):
-            if not isinstance(v, int | np.integer) or v < lo:
-                raise MappingInputError(f"{name} must be an integer >= {lo}, got {v!r}")
-        if max_steps is not None and (
-            not isinstance(max_steps, int | np.integer)
-            or isinstance(max_steps, bool)
-            or max_steps < 1
-        ):
-            raise MappingInputError(f"max_steps must be None or an integer >= 1, got {max_steps!r}")
-        lam = np.asarray(lambdas, dtype=float)
-        if lam.shape != (3,) or not np.isfinite(lam).all() or (lam < 0).any():
-            raise MappingInputError(
-                f"lambdas must be three finite non-negative numbers, got {lambdas!r}"
-            )
-        for name, v in (
-            ("position_tolerance", position_tolerance),
-            ("orientation_tolerance", orientation_tolerance),
-            ("max_seconds", max_seconds),
-            ("scale_bound", scale_bound),
-            ("learning_rate", learning_rate),
-        ):
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise MappingInputError(f"{name} must be a positive finite number, got {v!r}")
-        if initial is not None:
-            if not isinstance(initial, FlowMapping) or initial.dim != local.dim:
-                raise MappingInputError(
-                    f"initial must be a {local.dim}D FlowMapping, got {initial!r}"
-                )
-            shapes = [W.shape for layers in initial._couplings for W, _ in layers]
-            want = (
-                [(hidden_units, local.dim - 1)]
-                + [(hidden_units, hidden_units)] * (coupling_hidden_layers - 1)
-                + [(2, hidden_units)]
-            ) * coupling_layers
-            o_want = (
-                [(orientation_units, local.dim)]
-                + [(orientation_units, orientation_units)] * (orientation_hidden_layers - 1)
-                + [(1 if local.dim == 2 else 3, orientation_units)]
-            )
-            if shapes != want or [W.shape for W, _ in initial._orientation] != o_want:
-                raise MappingInputError(
-                    "initial's networks do not have the architecture of this fit "
-                    "(coupling_layers, hidden_units, coupling_hidden_layers, "
-                    "orientation_hidden_layers, orientation_units)"
-                )
+        check_fit_arguments(
+            local,
+            remote,
+            coupling_layers=coupling_layers,
+            hidden_units=hidden_units,
+            lambdas=lambdas,
+            jacobian_samples=jacobian_samples,
+            position_tolerance=position_tolerance,
+            orientation_tolerance=orientation_tolerance,
+            max_seconds=max_seconds,
+            max_steps=max_steps,
+            coupling_hidden_layers=coupling_hidden_layers,
+            orientation_hidden_layers=orientation_hidden_layers,
+            orientation_units=orientation_units,
+            scale_bound=scale_bound,
+            learning_rate=learning_rate,
+            initial=initial,
+        )
         from drake_teleop.mappings._flow_train import train
 
         return train(
@@ -518,7 +389,7 @@ class FlowMapping(Mapping):
             remote,
             coupling_layers=coupling_layers,
             hidden_units=hidden_units,
-            lambdas=tuple(float(x) for x in lam),
+            lambdas=tuple(float(x) for x in lambdas),
             jacobian_samples=jacobian_samples,
             position_tolerance=position_tolerance,
             orientation_tolerance=orientation_tolerance,
