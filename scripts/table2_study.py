@@ -69,7 +69,7 @@ def fits(out: Path) -> dict:
     from drake_teleop.mappings import FlowMapping, IterativeMapping
     from drake_teleop.mappings import _iterative_fit_kernels as fit_kern
     from drake_teleop.mappings import _iterative_kernels as kern
-    from drake_teleop.mappings.iterative import _rho2_interval
+    from drake_teleop.mappings._iterative_fit import _rho2_interval
     from drake_teleop.scenarios import toy2d, valve_scene
 
     scenes = {}
