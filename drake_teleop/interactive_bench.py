@@ -51,7 +51,7 @@ def main(argv=None) -> int:
 
     from drake_teleop import interactive_page as page
     from drake_teleop.mappings import load_mapping
-    from drake_teleop.scenarios.interactive import reference_response, sim_time_of
+    from drake_teleop.scenarios.interactive_logs import reference_response, sim_time_of
 
     cmd = [sys.executable, "-m", "drake_teleop.cli", "interactive", "--method", args.method]
     cmd += ["--port", "0", "--fps", str(args.fps), "--duration", "600", "--out", str(args.out)]

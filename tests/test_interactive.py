@@ -16,7 +16,7 @@ import pytest
 
 from drake_teleop import interactive_page as page
 from drake_teleop.interactive_bench import wait_sim_time
-from drake_teleop.scenarios.interactive import reference_response, sim_time_of
+from drake_teleop.scenarios.interactive_logs import reference_response, sim_time_of
 
 X_SLIDER, GRIPPER_SLIDER, TIME_READOUT = "hand x (m)", "gripper width (m)", "sim time (s)"
 
