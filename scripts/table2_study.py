@@ -215,16 +215,27 @@ def _paired(frame, method, g) -> str:
     return _pm(mine.loc[common, "force_mean_n"] - base.loc[common, "force_mean_n"])
 
 
+def _task_angles(g) -> np.ndarray:
+    """Every task valve's final remote angle (deg) over the rows (one per trial)."""
+    out = []
+    for _, row in g.iterrows():
+        for col in [c for c in g.columns if c.startswith("task_valves.")]:
+            if np.isfinite(row[col]):
+                out.append(row[f"remote_valve_angles_deg.{int(row[col])}"])
+    return np.asarray(out, dtype=float)
+
+
 def _camera_cells(g) -> list[str]:
+    a = _task_angles(g)
     return [
         _pm(g["camera.corrections"], digits=1),
         str(int(g["camera.regrasps"].sum())),
-        f"{g['remote_valve_angles_deg.0'].min():.0f}-{g['remote_valve_angles_deg.0'].max():.0f}",
+        f"{a.min():.1f}-{a.max():.1f}",
     ]
 
 
 def report(runs: Path, figures: Path | None) -> None:
-    print(f"Mean +- std across trials (one valve each); from {runs}/<study>/results.parquet.")
+    print(f"Mean +- std across trials; from {runs}/<study>/results.parquet.")
     ctrl = _rows(runs, "controller_ablation")
     if ctrl is not None:
         print("\n### Controller ablation\n")
