@@ -4,11 +4,11 @@
 # 0: off), every method, one valve per trial; the remote robot keeps its defaults.
 # The sweep's aggregate.md lists the operator force per phase of the script (mean +- std).
 # DEVIATIONS.md item 2; reproduce with
-#   drake-teleop sweep studies/controller_ablation.yaml --workers 1 --out runs/studies/controller_ablation
+#   drake-teleop sweep studies/controller_ablation.yaml --workers 2 --out runs/studies/controller_ablation
 name: controller_ablation
 scene: default
 methods: [nn, iterative, direct]
-trials: 2
+trials: 10
 seed: 0
 valves: 1
 grid:

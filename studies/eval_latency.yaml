@@ -6,7 +6,7 @@
 # method's both paths one after the other at N_s = 1 (0.44 + 5.1 + 1.2 + 5.1); `measured`
 # uses each evaluation's wall-clock time (load-dependent). One valve, trial 0 of seed 0.
 # DEVIATIONS.md item 4; reproduce with
-#   drake-teleop sweep studies/eval_latency.yaml --workers 1 --out runs/studies/eval_latency
+#   drake-teleop sweep studies/eval_latency.yaml --workers 2 --out runs/studies/eval_latency
 name: eval_latency
 scene: default
 methods: [iterative, nn]
