@@ -230,7 +230,7 @@ def _camera_cells(g) -> list[str]:
     return [
         _pm(g["camera.corrections"], digits=1),
         str(int(g["camera.regrasps"].sum())),
-        f"{a.min():.1f}-{a.max():.1f}",
+        f"{a.min():.1f} to {a.max():.1f}",
     ]
 
 
@@ -310,30 +310,39 @@ def _plt():
 
 def _sensitivity_figure(frame, path: Path) -> None:
     plt = _plt()
-    fig, ax = plt.subplots(1, 3, figsize=(13, 3.6))
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5))
+    ax = axes.ravel()
     for method, groups in _by_method(_groups(frame, ["perception_scale"])):
         s = [p["perception_scale"] for p, _ in groups]
         d = [g.duration_s.to_numpy(float) for _, g in groups]
         ax[0].errorbar(
             s, [x.mean() for x in d], yerr=[x.std() for x in d], fmt="o-", capsize=3, label=method
         )
-        a = [g["remote_valve_angles_deg.0"].to_numpy(float) for _, g in groups]
-        ax[1].errorbar(
-            s, [x.mean() for x in a], yerr=[x.std() for x in a], fmt="o-", capsize=3, label=method
-        )
+        ok = [100 * g.all_remote_turned.astype(bool).mean() for _, g in groups]
+        ax[1].plot(s, ok, "o-", label=method)
+        # Median and full range: a few over- or under-turned valves would swamp a std.
+        a = [_task_angles(g) for _, g in groups]
+        med = np.array([np.median(x) for x in a])
+        rng = [med - [x.min() for x in a], [x.max() for x in a] - med]
+        ax[2].errorbar(s, med, yerr=rng, fmt="o-", capsize=3, label=method)
         c = [g["camera.corrections"].to_numpy(float) for _, g in groups]
-        ax[2].plot(s, [x.mean() for x in c], "o-", label=method)
+        ax[3].plot(s, [x.mean() for x in c], "o-", label=method)
     n = int(frame.groupby(["method", "grid.perception_scale"]).size().min())
     ax[0].set_ylabel("task duration, one valve (s)")
-    ax[1].set_ylabel("remote valve angle reached (deg)")
-    ax[1].axhline(85, color="k", lw=0.7, ls=":")
-    ax[2].set_ylabel("corrective sub-movements")
+    ax[0].set_title("duration (mean +- std)", fontsize=10)
+    ax[1].set_ylabel("trials (%)")
+    ax[1].set_title("success: remote valve turned >= 85 deg", fontsize=10)
+    ax[1].set_ylim(-5, 105)
+    ax[2].set_ylabel("remote valve angle (deg)")
+    ax[2].set_title("angle reached (median, min to max)", fontsize=10)
+    ax[2].axhline(85, color="k", lw=0.7, ls=":")
+    ax[3].set_ylabel("per trial (mean)")
+    ax[3].set_title("corrective sub-movements", fontsize=10)
     for a in ax:
         a.set_xlabel("perception error scale (1: 10 mm depth, 3 mm lateral, 3 deg std)", fontsize=8)
         a.legend(fontsize=8)
     fig.suptitle(
-        f"Camera operator: sensitivity to perception error (mean +- std, {n} or more trials "
-        "per point; success is >= 85 deg)"
+        f"Camera operator: sensitivity to perception error ({n} one-valve trials per point)"
     )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
