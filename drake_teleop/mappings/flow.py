@@ -16,8 +16,9 @@ Orientation: a fully connected tanh network ``x -> r`` and ``g(x) = exp(pi/2 r)`
 ``r_i = (2/pi) log(q'_i * conj(q_i))``. In 2D ``r`` is the z component only, so ``g`` is
 always a rotation about z.
 
-Training (``_flow_train``, which alone imports torch) minimises the paper's ``Q = Q1 + Q2``;
-its docstring gives the objective and why it takes seconds rather than the paper's hours.
+Training (``_flow_train`` and the ``_flow_objective``, ``_flow_polish`` and ``_flow_torch``
+modules it uses, the only ones that import torch) minimises the paper's ``Q = Q1 + Q2``;
+``_flow_train``'s docstring gives the objective and why it takes seconds, not hours.
 
 Evaluation uses the weights copied into one NumPy vector and numba-compiled loops
 (``_flow_kernels``) for small batches, vectorised NumPy for large ones, no autograd;
