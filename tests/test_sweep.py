@@ -13,6 +13,7 @@ from drake_teleop import cli
 from drake_teleop.scenarios import valve_trials
 from drake_teleop.scenarios.sweep import _fit_key, expand
 from drake_teleop.scenarios.sweep_config import SweepSpecError, check_spec, load_sweep_spec
+from drake_teleop.scenarios.sweep_results import compare_summaries
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -174,26 +175,22 @@ def test_phase_forces_are_mean_and_std_across_trials():
     assert got["turn"] == {"mean": 2.0, "std": 0.0, "trials": 1}
 
 
-#: Metrics that depend on the wall clock, not on the simulation.
-_CLOCK = ("wall", "real_time", "cpu", "eval_ms", "fit_wall", "train_time")
-
-
-def _same(a, b, path=""):
+def _same(a, b):
     """Recursively equal to 1e-9, skipping wall-clock fields."""
-    if any(c in path for c in _CLOCK):
-        return
-    if isinstance(a, dict):
-        assert set(a) == set(b), path
-        for k in a:
-            _same(a[k], b[k], f"{path}.{k}")
-    elif isinstance(a, list):
-        assert len(a) == len(b), path
-        for i, (x, y) in enumerate(zip(a, b, strict=True)):
-            _same(x, y, f"{path}[{i}]")
-    elif isinstance(a, float) and isinstance(b, float):
-        assert math.isclose(a, b, rel_tol=0, abs_tol=1e-9) or (a != a and b != b), path
-    else:
-        assert a == b, path
+    diffs, _ = compare_summaries(a, b)
+    assert not diffs, diffs
+
+
+def test_compare_summaries_finds_what_differs_and_skips_the_clock():
+    a = {"force": [1.0, float("nan")], "trial": {"seed": 3, "wall_time_s": 9.0}, "ok": True}
+    assert compare_summaries(a, a) == ([], 4)  # the wall time is not compared
+    b = {"force": [1.0 + 2e-9, float("nan")], "trial": {"seed": 4, "wall_time_s": 1.0}}
+    diffs, n = compare_summaries(a, b)
+    assert n == 3 and len(diffs) == 3
+    assert any(d.startswith(".force[0]: 1.0 != 1.000000002") for d in diffs)
+    assert any(d.startswith(": keys ['ok']") for d in diffs)
+    assert any(d == ".trial.seed: 3 != 4" for d in diffs)
+    assert compare_summaries([1.0], [1.0 + 5e-10])[0] == []  # within 1e-9
 
 
 @pytest.mark.slow

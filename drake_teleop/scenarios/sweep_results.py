@@ -4,6 +4,7 @@ holds, the aggregate (``aggregate.md``, ``aggregate.json``) and the plots."""
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 
@@ -281,13 +282,54 @@ def _plots(out: Path, spec: SweepSpec, rows: list[dict]) -> list[Path]:
     return paths
 
 
+#: Metric names (any part of a field's path) that depend on the wall clock, not on the
+#: simulation: two runs of the same trials differ there.
+CLOCK_FIELDS = ("wall", "real_time", "cpu", "eval_ms", "fit_wall", "train_time")
+
+
+def compare_summaries(a, b, path: str = "") -> tuple[list[str], int]:
+    """Where two summaries (nested dicts and lists of metrics, as ``summary.json`` or
+    ``aggregate.json`` hold them) differ: floats to 1e-9 (NaN equals NaN), everything else
+    exactly, fields whose path names a :data:`CLOCK_FIELDS` entry skipped.
+
+    Returns:
+        ``(differences, compared)``: one line per difference (its path and both values)
+        and the number of leaf values compared.
+    """
+    if any(c in path for c in CLOCK_FIELDS):
+        return [], 0
+    if isinstance(a, dict) and isinstance(b, dict):
+        diffs = [f"{path}: keys {sorted(set(a) ^ set(b))}"] if set(a) != set(b) else []
+        n = 0
+        for k in a.keys() & b.keys():
+            d, m = compare_summaries(a[k], b[k], f"{path}.{k}")
+            diffs += d
+            n += m
+        return diffs, n
+    if isinstance(a, list) and isinstance(b, list):
+        diffs = [f"{path}: lengths {len(a)} != {len(b)}"] if len(a) != len(b) else []
+        n = 0
+        for i, (x, y) in enumerate(zip(a, b, strict=False)):
+            d, m = compare_summaries(x, y, f"{path}[{i}]")
+            diffs += d
+            n += m
+        return diffs, n
+    if isinstance(a, float) and isinstance(b, float):
+        same = math.isclose(a, b, rel_tol=0, abs_tol=1e-9) or (a != a and b != b)
+    else:
+        same = a == b
+    return ([] if same else [f"{path}: {a!r} != {b!r}"]), 1
+
+
 __all__ = [
     "AGGREGATE_METRICS",
     "ID_COLUMNS",
+    "CLOCK_FIELDS",
     "Results",
     "SweepFolderError",
     "aggregate",
     "check_folder",
+    "compare_summaries",
     "phase_forces",
     "write_aggregate",
 ]
