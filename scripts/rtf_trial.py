@@ -1,9 +1,10 @@
 """Real-time factor of one full four-valve trial (BENCHMARKS.md, issue 13).
 
-    OMP_NUM_THREADS=1 python scripts/rtf_trial.py METHOD [--contact-approximation A]
+    OMP_NUM_THREADS=1 python scripts/rtf_trial.py METHOD [--contact-approximation A] [--t-max S]
 
 Trial 0 of seed 0 on the default scene, the NN mapping from the cache, after a short
 one-valve warm-up trial (so numba's compile is not counted); prints one JSON line.
+``--t-max`` stops the trial after S simulated seconds (for profiles of its first part).
 """
 
 import argparse
@@ -19,7 +20,10 @@ def main(argv=None) -> None:
     ap.add_argument(
         "--contact-approximation", default="sap", choices=["sap", "tamsi", "lagged", "similar"]
     )
+    ap.add_argument("--t-max", type=float, default=None, help="stop after S simulated s")
     args = ap.parse_args(argv)
+    if args.t_max is not None and not args.t_max > 0:
+        ap.error(f"--t-max must be > 0 s, got {args.t_max}")
     from drake_teleop.scenarios import valve_mappings, valve_scene, valve_trials
     from drake_teleop.scenarios.valve_run import run_trial
 
@@ -34,6 +38,8 @@ def main(argv=None) -> None:
 
     kw = dict(mapping=mapping, fit_info=info, config_hook=hook)
     run_trial(scene, args.method, trial, valves=[0], t_max=0.5, **kw)  # warm-up
+    if args.t_max is not None:
+        kw["t_max"] = args.t_max
     m, _, _ = run_trial(scene, args.method, trial, **kw)
     print(
         json.dumps(
