@@ -32,8 +32,8 @@ def main(argv=None) -> int:
         compare(agg[method]["summary"], summary, f"{method}.summary")
     for folder in sorted((sweep_out / "trials").iterdir()):
         mine = json.loads((folder / "summary.json").read_text())["trial_metrics"]
+        index = int(folder.name.split("-")[1])
         for method, trials in mine.items():
-            index = int(folder.name.split("-")[1])
             compare(trials[0], ref["trial_metrics"][method][index], folder.name)
     for d in diffs:
         print(d)

@@ -217,9 +217,10 @@ def _paired(frame, method, g) -> str:
 
 def _task_angles(g) -> np.ndarray:
     """Every task valve's final remote angle (deg) over the rows (one per trial)."""
+    cols = [c for c in g.columns if c.startswith("task_valves.")]
     out = []
     for _, row in g.iterrows():
-        for col in [c for c in g.columns if c.startswith("task_valves.")]:
+        for col in cols:
             if np.isfinite(row[col]):
                 out.append(row[f"remote_valve_angles_deg.{int(row[col])}"])
     return np.asarray(out, dtype=float)
