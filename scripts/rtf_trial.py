@@ -21,6 +21,7 @@ def main(argv=None) -> None:
         "--contact-approximation", default="sap", choices=["sap", "tamsi", "lagged", "similar"]
     )
     ap.add_argument("--t-max", type=float, default=None, help="stop after S simulated s")
+    ap.add_argument("--parallel-sides", action="store_true", help="each side in its own process")
     args = ap.parse_args(argv)
     if args.t_max is not None and not args.t_max > 0:
         ap.error(f"--t-max must be > 0 s, got {args.t_max}")
@@ -36,7 +37,10 @@ def main(argv=None) -> None:
     def hook(config):
         config.discrete_contact_approximation = args.contact_approximation
 
-    kw = dict(mapping=mapping, fit_info=info, config_hook=hook)
+    from drake_teleop.scenarios.valve_run_config import ValveRunOptions
+
+    options = ValveRunOptions(parallel_sides=args.parallel_sides)
+    kw = dict(mapping=mapping, fit_info=info, config_hook=hook, options=options)
     run_trial(scene, args.method, trial, valves=[0], t_max=0.5, **kw)  # warm-up
     if args.t_max is not None:
         kw["t_max"] = args.t_max
@@ -46,6 +50,7 @@ def main(argv=None) -> None:
             {
                 "method": args.method,
                 "contact_approximation": args.contact_approximation,
+                "parallel_sides": args.parallel_sides,
                 "sim_s": m["sim_time_s"],
                 "wall_s": round(m["wall_time_s"], 2),
                 "cpu_s": round(m["cpu_time_s"], 2),

@@ -40,6 +40,7 @@ BAD_SPECS = [
     ({"grid": {"trials": [1, 2]}}, "use the top-level 'trials'"),
     ({"grid": {"out": ["x"]}}, "cannot be swept"),
     ({"grid": {"remote": ["lcm"]}}, "cannot be swept"),
+    ({"grid": {"parallel_sides": [True]}}, "parallel_sides cannot be swept"),
     ({"grid": {"valves": [1, 2]}}, "use the top-level 'valves'"),
     ({"grid": {"warp_speed": [1]}}, "unknown key 'warp_speed'"),
     ({"grid": {"no_cache": ["yes"]}}, "is a flag; its values must be true or false"),

@@ -124,6 +124,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="the plants' discrete contact solver (default: sap, every reported result; "
         "tamsi is ~30%% faster and changes the contact forces, see BENCHMARKS.md)",
     )
+    parser.add_argument(
+        "--parallel-sides",
+        action="store_true",
+        help="simulate each side in its own process, the two in lockstep at the reference "
+        "samples: the same results in less wall time on two free cores (simulated robots, "
+        "the ideal operator, no --meshcat, no moving blocks)",
+    )
     add_interface_arguments(parser)
     add_robot_arguments(parser, default="panda")
     add_link_arguments(parser)
@@ -133,13 +140,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="MANIFEST",
         help="rerun the run a manifest.json describes (its scene as loaded, its trials and "
-        "its options; only --out, --force, --no-plots and --meshcat of this command line "
-        "apply)",
+        "its options; only --out, --force, --no-plots, --meshcat and --parallel-sides of "
+        "this command line apply)",
     )
 
 
 #: Options a rerun takes from the current command line, not from the manifest.
-_RERUN_OWN_OPTIONS = ("out", "force", "no_plots", "meshcat", "from_manifest")
+_RERUN_OWN_OPTIONS = ("out", "force", "no_plots", "meshcat", "from_manifest", "parallel_sides")
 
 
 def _from_manifest(args: argparse.Namespace):
@@ -230,6 +237,11 @@ def _check_operator(options, interfaces) -> None:
         raise InputError(
             "--operator camera drives a simulated operator; not with --local/--remote lcm"
         )
+    if options.parallel_sides and (options.operator == "camera" or interfaces.any_lcm):
+        raise InputError(
+            "--parallel-sides needs simulated robots and the ideal operator (the camera "
+            "operator and robots over LCM read both sides at every step)"
+        )
 
 
 def _robots(args: argparse.Namespace, interfaces) -> dict:
@@ -262,6 +274,7 @@ def _run_options(args: argparse.Namespace):
         local_joint_damping=getattr(args, "local_joint_damping", 1.0),
         local_nullspace_stiffness=getattr(args, "local_posture_stiffness", 2.0),
         contact_approximation=getattr(args, "contact_approximation", "sap"),
+        parallel_sides=getattr(args, "parallel_sides", False),
     )
     options.camera.error_scale = getattr(args, "perception_scale", 1.0)
     try:
@@ -299,6 +312,11 @@ def run(args: argparse.Namespace) -> int:
     if args.valves is not None and not 1 <= args.valves <= n_valves:
         raise InputError(f"--valves must be in 1..{n_valves} (the scene has {n_valves} valves)")
     methods = list(valve_mappings.METHODS) if args.method == "all" else [args.method]
+    if args.parallel_sides and (args.meshcat or (scene.events and methods != ["direct"])):
+        raise InputError(
+            "--parallel-sides: not with --meshcat, nor on a scene whose blocks move (the "
+            "online re-fit watches both sides)"
+        )
     out = prepare_out_dir(args.out, args.force, command="valve")
     manifest = Manifest(out, "valve", args)
     manifest.record(

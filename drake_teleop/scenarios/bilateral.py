@@ -77,6 +77,7 @@ def MakeBilateralTeleopDiagram(
     meshcat_publish_period: float | None = None,
     refit=None,
     make_operator=None,
+    half: str | None = None,
 ) -> BilateralTeleopDiagram:
     """Builds the bilateral teleoperation diagram (see the module docstring).
 
@@ -114,6 +115,9 @@ def MakeBilateralTeleopDiagram(
             ``done``, ``hand_target`` out), which are wired and logged as the scripted
             operator's; it wires any other inputs itself (e.g. the camera operator's view
             of the remote side).
+        half: ``"local"`` or ``"remote"``: build only that side's half of the diagram,
+            its cut signals exported (:mod:`.bilateral_split`; simulated sides with a
+            script only). :class:`~.bilateral_split_run.ParallelSides` runs two halves.
 
     An ``lcm`` side has no simulated plant (unless faked): :class:`PandaLcmArm` feeds
     the controller the measured state from the driver's status messages and publishes its
@@ -136,6 +140,8 @@ def MakeBilateralTeleopDiagram(
     if make_operator is not None and (script is not None or config.local.interface.is_lcm):
         raise ValueError("make_operator needs a simulated local side and no script")
     fake_drivers = tuple(fake_drivers)
+    if half is not None:
+        _check_half(config, half, script, meshcat, extensions, refit, make_operator)
     for side in SIDES:
         cfg = getattr(config, side)
         if side in fake_drivers and not cfg.interface.is_lcm:
@@ -185,6 +191,11 @@ def MakeBilateralTeleopDiagram(
             builder.Connect(updater.GetOutputPort("mapping"), mapper.GetInputPort("mapping"))
     holds = {}
     period = config.reference_period
+    # A half diagram's receivers of the other side's signals sample just after each
+    # sample time, when that side's value has arrived (scenarios.bilateral_split).
+    lag = 0.0
+    if half is not None:
+        from drake_teleop.scenarios.bilateral_split import SAMPLE_LAG as lag
     reference_ports = {}  # the held references when the link layer is off
     for mapper, src in ((fwd, "local"), (bwd, "remote")):
         builder.Connect(controllers[src].GetOutputPort("ee_pose"), mapper.GetInputPort("ee_pose"))
@@ -194,7 +205,7 @@ def MakeBilateralTeleopDiagram(
     if config.safety.enabled:
         # Guards, channels, safety and feedback (see bilateral_link).
         link = bilateral_link.add_reference_paths(
-            builder, config, {"remote": fwd, "local": bwd}, controllers, holds, add
+            builder, config, {"remote": fwd, "local": bwd}, controllers, holds, add, lag
         )
     else:
         link = bilateral_link.LinkHandles()
@@ -215,7 +226,7 @@ def MakeBilateralTeleopDiagram(
                     )
                 continue
             for what, n in (("pose", 7), ("velocity", 6)):
-                zoh = add(ZeroOrderHold(period, n), f"{dst}_reference_{what}_hold")
+                zoh = add(ZeroOrderHold(period, n, lag), f"{dst}_reference_{what}_hold")
                 holds[f"{dst}_reference_{what}"] = zoh
                 builder.Connect(mapper.GetOutputPort(f"desired_{what}"), zoh.get_input_port())
                 builder.Connect(
@@ -294,12 +305,15 @@ def MakeBilateralTeleopDiagram(
     if "local" in width_inputs:
         builder.Connect(width_port, width_inputs["local"])
     if "remote" in width_inputs:
-        width_hold = add(ZeroOrderHold(period, 1), "remote_gripper_command_hold")
+        # With the link layer this hold only records the sent command; without it, it
+        # is the remote side's receiver.
+        offset = 0.0 if config.safety.enabled else lag
+        width_hold = add(ZeroOrderHold(period, 1, offset), "remote_gripper_command_hold")
         holds["remote_gripper_command"] = width_hold
         builder.Connect(width_port, width_hold.get_input_port())
         if config.safety.enabled:
             bilateral_link.add_gripper_channel(
-                builder, config, width_port, width_inputs["remote"], link, add
+                builder, config, width_port, width_inputs["remote"], link, add, lag
             )
         else:
             builder.Connect(width_hold.get_output_port(), width_inputs["remote"])
@@ -339,8 +353,29 @@ def MakeBilateralTeleopDiagram(
             )
         place_worlds(meshcat, config)
 
+    cuts = None
+    if half is not None:
+        from drake_teleop.scenarios.bilateral_split import keep_half, partition
+
+        # Sort the handles first: the removed systems are gone once removed.
+        side_of = partition(builder, plants)
+
+        def mine(d):
+            return {k: v for k, v in d.items() if side_of[v.get_name()] == half}
+
+        plants, scene_graphs, controllers, grippers = (
+            mine(d) for d in (plants, scene_graphs, controllers, grippers)
+        )
+        holds, loggers, systems = mine(holds), mine(loggers), mine(systems)
+        robots, valves = {half: robots[half]}, {half: valves[half]}
+        fwd = fwd if side_of[fwd.get_name()] == half else None
+        bwd = bwd if side_of[bwd.get_name()] == half else None
+        if operator is not None and side_of[operator.get_name()] != half:
+            operator = None
+        link = link.half({name for name, side in side_of.items() if side == half})
+        cuts = keep_half(builder, half, side_of)
     diagram = builder.Build()
-    diagram.set_name("bilateral_teleop")
+    diagram.set_name("bilateral_teleop" if half is None else f"bilateral_teleop_{half}")
     return BilateralTeleopDiagram(
         diagram=diagram,
         config=config,
@@ -360,7 +395,27 @@ def MakeBilateralTeleopDiagram(
         lcms=lcms,
         meshcat=meshcat,
         link=link,
+        cuts=cuts,
     )
+
+
+def _check_half(config, half, script, meshcat, extensions, refit, make_operator) -> None:
+    """What a half diagram cannot have (one-line ``ValueError`` s)."""
+    if half not in SIDES:
+        raise ValueError(f"half must be one of {SIDES}, got {half!r}")
+    why = None
+    if any(getattr(config, side).interface.is_lcm for side in SIDES):
+        why = "a robot over LCM"
+    elif script is None or make_operator is not None:
+        why = "an operator other than the script"
+    elif refit is not None:
+        why = "the online re-fit (it watches both worlds)"
+    elif meshcat is not None or extensions:
+        why = "Meshcat or scene extensions"
+    elif not config.safety.enabled and bilateral_link.latent_hold(config) is not None:
+        why = "an evaluation latency but no link layer"
+    if why is not None:
+        raise ValueError(f"the sides cannot run in parallel with {why}")
 
 
 __all__ = [

@@ -89,6 +89,10 @@ class BilateralTeleopDiagram:
         link: the channels, feedback and safety systems
             (:class:`~drake_teleop.scenarios.bilateral_link.LinkHandles`; empty with
             ``config.safety.enabled`` off).
+        cuts: a half diagram's exported cut ports
+            (:class:`~drake_teleop.scenarios.bilateral_split.Cuts`), or ``None`` for the
+            whole diagram; a half holds only its side's entries (the other mapping system
+            is ``None``).
     """
 
     diagram: object
@@ -99,8 +103,8 @@ class BilateralTeleopDiagram:
     valves: dict
     controllers: dict
     grippers: dict
-    forward_mapping: PoseMappingSystem
-    backward_mapping: PoseMappingSystem
+    forward_mapping: PoseMappingSystem | None
+    backward_mapping: PoseMappingSystem | None
     holds: dict
     operator: ScriptedOperator | None
     loggers: dict
@@ -109,6 +113,7 @@ class BilateralTeleopDiagram:
     lcms: dict = field(default_factory=dict)
     meshcat: Meshcat | None = None
     link: bilateral_link.LinkHandles = field(default_factory=bilateral_link.LinkHandles)
+    cuts: object = None
 
     def initialize_holds(self, root_context) -> None:
         """Set the holds to the mapped initial poses (instead of zeros) in ``root_context``.
@@ -123,7 +128,8 @@ class BilateralTeleopDiagram:
             else:
                 hold.SetVectorState(ctx, hold.get_input_port().Eval(ctx))
         for mapping in (self.forward_mapping, self.backward_mapping):
-            mapping.reset_timing(mapping.GetMyMutableContextFromRoot(root_context))
+            if mapping is not None:  # a half diagram has one
+                mapping.reset_timing(mapping.GetMyMutableContextFromRoot(root_context))
 
     def create_simulator(self) -> Simulator:
         """A Simulator of :attr:`diagram` alone, the holds initialized and ``Initialize()``

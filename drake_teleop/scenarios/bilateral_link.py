@@ -40,6 +40,23 @@ class LinkHandles:
     feedback: DelayAwareFeedback | None = None
     torque_guards: dict = field(default_factory=dict)
 
+    def half(self, kept: set) -> "LinkHandles":
+        """The handles of the systems named in ``kept`` (one side's half)."""
+
+        def mine(d):
+            return {k: v for k, v in d.items() if v.get_name() in kept}
+
+        def one(s):
+            return s if s is not None and s.get_name() in kept else None
+
+        return LinkHandles(
+            channels=mine(self.channels),
+            mapping_guards=mine(self.mapping_guards),
+            reference_safety=one(self.reference_safety),
+            feedback=one(self.feedback),
+            torque_guards=mine(self.torque_guards),
+        )
+
     def stats(self, root_context) -> dict:
         """Per channel its packet counts and largest gap, and the mapping faults (JSON-ready)."""
         out: dict = {"channels": {}}
@@ -109,7 +126,9 @@ def latent_hold(config: BilateralTeleopConfig):
     )
 
 
-def _channel(config: BilateralTeleopConfig, name: str, size: int) -> CommunicationChannel:
+def _channel(
+    config: BilateralTeleopConfig, name: str, size: int, sample_lag: float = 0.0
+) -> CommunicationChannel:
     c = config.channel
     return CommunicationChannel(
         size,
@@ -121,10 +140,13 @@ def _channel(config: BilateralTeleopConfig, name: str, size: int) -> Communicati
         outages=[(o.start_s, o.duration_s) for o in c.outages],
         seed=c.seed,
         stream=CHANNELS[name],
+        sample_lag=sample_lag,
     )
 
 
-def add_reference_paths(builder, config, mappers, controllers, holds, add) -> LinkHandles:
+def add_reference_paths(
+    builder, config, mappers, controllers, holds, add, sample_lag: float = 0.0
+) -> LinkHandles:
     """Wires both reference paths through guards, holds, channels, safety and feedback.
 
     Args:
@@ -133,6 +155,7 @@ def add_reference_paths(builder, config, mappers, controllers, holds, add) -> Li
         controllers: the two impedance controllers.
         holds: filled with the zero-order holds (``<side>_reference_<pose|velocity>``).
         add: ``add(system, name)`` adds a named system to ``builder``.
+        sample_lag: the channels' (see :class:`CommunicationChannel`; a half diagram's).
 
     Returns:
         The link's handles; the controllers' references are wired, the holds not
@@ -166,7 +189,7 @@ def add_reference_paths(builder, config, mappers, controllers, holds, add) -> Li
         mux = add(Multiplexer([7, 6]), f"{name}_packer")
         builder.Connect(sent["pose"], mux.get_input_port(0))
         builder.Connect(sent["velocity"], mux.get_input_port(1))
-        ch = add(_channel(config, name, 13), f"{name}_channel")
+        ch = add(_channel(config, name, 13, sample_lag), f"{name}_channel")
         link.channels[name] = ch
         builder.Connect(mux.get_output_port(), ch.GetInputPort("input"))
         # Not Drake's Demultiplexer: its outputs depend on time too, which would make the
@@ -215,10 +238,12 @@ def add_reference_paths(builder, config, mappers, controllers, holds, add) -> Li
     return link
 
 
-def add_gripper_channel(builder, config, width_port, destination, link: LinkHandles, add):
+def add_gripper_channel(
+    builder, config, width_port, destination, link: LinkHandles, add, sample_lag: float = 0.0
+):
     """The gripper command's channel, from the command to the remote ``destination``
     (its gripper controller's or LCM hand's width-command input)."""
-    ch = add(_channel(config, "gripper", 1), "gripper_channel")
+    ch = add(_channel(config, "gripper", 1, sample_lag), "gripper_channel")
     link.channels["gripper"] = ch
     builder.Connect(width_port, ch.GetInputPort("input"))
     builder.Connect(ch.GetOutputPort("value"), destination)

@@ -37,6 +37,7 @@ _NOT_SWEEPABLE = {
     "out": "the sweep writes each trial's folder itself",
     "force": "the sweep writes each trial's folder itself",
     "meshcat": "a sweep runs without a viewer",
+    "parallel_sides": "a sweep already keeps every core busy with its workers' trials",
     "no_plots": "a sweep's trials write no plots",
     "from_manifest": "a sweep reruns through its own results",
     "local": "robots over LCM are one run's hardware, not a study axis",

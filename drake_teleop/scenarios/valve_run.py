@@ -108,7 +108,7 @@ def run_trial(
         ``(metrics, arrays, logs)``: JSON-ready metrics, the arrays of
         :func:`trial_arrays`, and the raw ``logs_to_dict`` output.
     """
-    from drake_teleop.scenarios.bilateral import MakeBilateralTeleopDiagram, logs_to_dict
+    from drake_teleop.scenarios.bilateral import MakeBilateralTeleopDiagram
 
     if method not in valve_mappings.METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {valve_mappings.METHODS}")
@@ -175,18 +175,87 @@ def run_trial(
     refit = None
     if sc.events and method != "direct":
         refit = valve_mappings.online_refit(method, sc, mapping)
-    handles = MakeBilateralTeleopDiagram(
-        config,
-        mapping,
-        script=None if camera else script,
-        meshcat=meshcat,
-        extensions=extensions,
-        refit=refit,
-        make_operator=make_operator,
-        **robot_kwargs,
+
+    def build(half=None):
+        return MakeBilateralTeleopDiagram(
+            config,
+            mapping,
+            script=None if camera else script,
+            meshcat=meshcat,
+            extensions=extensions,
+            refit=refit,
+            make_operator=make_operator,
+            half=half,
+            **robot_kwargs,
+        )
+
+    split = None
+    if opts.parallel_sides:
+        # Each side in its own process, in lockstep at the reference samples: the same
+        # floats in less wall time on two free cores (scenarios.bilateral_split).
+        from drake_teleop.scenarios.bilateral_split_run import ParallelSides
+
+        split = ParallelSides(build)
+        handles, sim = split.handles, split.simulator
+        advance = split.advance_to
+    else:
+        handles = build()
+        # Its monitor ends AdvanceTo at the next step on a Ctrl-C (drake_teleop.interrupt).
+        sim = handles.create_simulator()
+        advance = sim.AdvanceTo
+    run = _Run(
+        sc, method, trial, mapping, fit_info, valves, goals, t_max, progress, camera, watched,
+        refit, config, animation, extensions, meshcat, replay_html,
+    )  # fmt: skip
+    try:
+        return _simulate(run, handles, sim, advance, split)
+    finally:
+        if split is not None:
+            split.close()
+
+
+@dataclasses.dataclass
+class _Run:
+    """What :func:`run_trial` prepared for the simulation (its arguments' names)."""
+
+    sc: object
+    method: str
+    trial: object
+    mapping: object
+    fit_info: dict
+    valves: list | None
+    goals: list
+    t_max: float
+    progress: object
+    camera: bool
+    watched: str
+    refit: object
+    config: object
+    animation: object
+    extensions: list
+    meshcat: object
+    replay_html: Path | None
+
+
+def _simulate(run: _Run, handles, sim, advance, split):
+    """Simulates a built trial until the operator is done; its metrics, arrays and logs.
+
+    Args:
+        advance: ``advance(t)`` advances the simulation (``sim.AdvanceTo``, or the split
+            run's :meth:`ParallelSides.advance_to`).
+        split: the :class:`ParallelSides` of a split run, or ``None``.
+    """
+    from drake_teleop.scenarios.bilateral import logs_to_dict
+
+    sc, method, trial, mapping, fit_info = run.sc, run.method, run.trial, run.mapping, run.fit_info
+    valves, goals, t_max, progress, camera = (
+        run.valves,
+        run.goals,
+        run.t_max,
+        run.progress,
+        run.camera,
     )
-    # Its monitor ends AdvanceTo at the next step on a Ctrl-C (drake_teleop.interrupt).
-    sim = handles.create_simulator()
+    watched, refit, config, meshcat = run.watched, run.refit, run.config, run.meshcat
     ctx = sim.get_mutable_context()
     op = handles.operator
     op_ctx = op.GetMyContextFromRoot(ctx)
@@ -194,11 +263,11 @@ def run_trial(
     chunk = 0.25
     failure = None
     while not op.is_done(op_ctx) and ctx.get_time() < t_max - 1e-9 and not interrupt.requested():
-        sim.AdvanceTo(min(ctx.get_time() + chunk, t_max))
+        advance(min(ctx.get_time() + chunk, t_max))
         handles.check_interfaces(ctx)  # a robot over LCM that stopped ends the trial
         if progress is not None:
             progress(ctx.get_time(), t_max)
-        failure = _link_failure(handles, ctx)
+        failure = _link_failure(handles, ctx, None if split is None else split.remote_guard_faults)
         if failure is not None:
             break
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
@@ -206,17 +275,32 @@ def run_trial(
     stopped = interrupt.requested()
     if not stopped:
         # Half a second more, so the logs show the valves at rest after the release.
-        sim.AdvanceTo(t_done + 0.5)
+        advance(t_done + 0.5)
     if refit is not None:  # end the re-fit worker process (after an exception: at exit)
         handles.systems["mapping_updater"].close()
-    if animation is not None:
-        recorder = extensions[0].recorder
+    if run.animation is not None:
+        recorder = run.extensions[0].recorder
         check_replay_paths(meshcat, recorder, recorder.GetMyContextFromRoot(ctx))
-        meshcat.SetAnimation(animation)
-        if replay_html is not None:
-            write_text_atomic(replay_html, meshcat.StaticHtml())
+        meshcat.SetAnimation(run.animation)
+        if run.replay_html is not None:
+            write_text_atomic(run.replay_html, meshcat.StaticHtml())
     logs = logs_to_dict(handles, ctx)
     limits = {side: c.torque_limits for side, c in handles.controllers.items()}
+    link = handles.link.stats(ctx) if handles.link.channels else {}
+    fwd = handles.forward_mapping.eval_stats(handles.forward_mapping.GetMyContextFromRoot(ctx))
+    if split is None:
+        bwd = handles.backward_mapping.eval_stats(
+            handles.backward_mapping.GetMyContextFromRoot(ctx)
+        )
+    else:
+        # The remote half's logs, link and mapping (its world, its receivers).
+        from drake_teleop.scenarios.bilateral_split import merge_link_stats
+
+        remote = split.remote_report()
+        logs = _merge_logs(logs, remote["logs"])
+        limits.update(remote["torque_limits"])
+        link = merge_link_stats(link, remote["link"])
+        bwd = remote["mapping_eval"]
     arrays = trial_arrays(logs, sc, method, limits)
     metrics = trial_metrics(arrays, t_end=t_done, valves=valves)
     metrics["force_by_phase_n"] = force_by_phase(arrays, goals, t_done)
@@ -227,12 +311,7 @@ def run_trial(
             "regrasps": op.regrasps(op_ctx),
             "looks": op.looks(op_ctx),
         }
-    fwd, bwd = (
-        m.eval_stats(m.GetMyContextFromRoot(ctx))
-        for m in (handles.forward_mapping, handles.backward_mapping)
-    )
     calls = fwd.eval_count + bwd.eval_count
-    link = handles.link.stats(ctx) if handles.link.channels else {}
     metrics.update(
         {
             "method": method,
@@ -253,7 +332,8 @@ def run_trial(
             "wall_time_s": wall,
             "real_time_factor": t_done / wall,
             # On a shared machine the process gets less than a core; simulated time per
-            # CPU second is what a quiet machine would give (the loop is single-threaded).
+            # CPU second is what a quiet machine would give (the loop is single-threaded;
+            # with parallel sides this process's CPU time only, its polling waits included).
             "cpu_time_s": cpu,
             "cpu_real_time_factor": t_done / cpu,
             "fit": fit_summary(mapping, fit_info),
@@ -296,11 +376,27 @@ def run_trial(
     return metrics, arrays, logs
 
 
-def _link_failure(handles, ctx) -> str | None:
-    """Why the trial must stop (the mapping faulty for too long), or ``None``."""
+def _merge_logs(local: dict, remote: dict) -> dict:
+    """A half's logs with the other's, in the whole diagram's order (local, remote, the
+    operator's)."""
+    first = {k: v for k, v in local.items() if k.startswith("local_")}
+    rest = {k: v for k, v in local.items() if not k.startswith("local_")}
+    return {**first, **remote, **rest}
+
+
+def _link_failure(handles, ctx, remote_faults=None) -> str | None:
+    """Why the trial must stop (the mapping faulty for too long), or ``None``.
+
+    ``remote_faults``: the remote half's guards' longest faults by side (a split run).
+    """
     limit = handles.config.safety.mapping_fault_limit_s
-    for side, guard in handles.link.mapping_guards.items():
-        longest = guard.longest_fault_s(guard.GetMyContextFromRoot(ctx))
+    faults = {
+        side: guard.longest_fault_s(guard.GetMyContextFromRoot(ctx))
+        for side, guard in handles.link.mapping_guards.items()
+    }
+    faults.update(remote_faults or {})
+    for side in ("remote", "local"):  # the whole diagram's order of its guards
+        longest = faults.get(side, 0.0)
         if longest > limit + 1e-9:
             return (
                 f"the mapping to the {side} side was faulty (raised or non-finite) for "

@@ -5,6 +5,7 @@ reproduce the standard run exactly (the same diagram, the same logs).
 """
 
 # No `from __future__ import annotations`: yaml_load_typed reads real annotations.
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -82,6 +83,11 @@ class ValveRunOptions:
             ``discrete_contact_approximation``): ``"sap"`` (the default, every reported
             result) or ``"tamsi"``, ``"lagged"``, ``"similar"``. ``tamsi`` is ~30 % faster
             here (BENCHMARKS.md, real-time factor) and changes the contact forces.
+        parallel_sides: simulate each side in its own process, the two in lockstep at the
+            reference samples (:mod:`~drake_teleop.scenarios.bilateral_split`): the same
+            results in less wall time on two free cores (BENCHMARKS.md). Only with
+            simulated robots, the ideal (scripted) operator, no Meshcat and no moving
+            blocks; the trial's ``cpu_time_s`` is then the local process's.
     """
 
     reference_rate_hz: float = 100.0
@@ -91,6 +97,7 @@ class ValveRunOptions:
     operator: str = "ideal"
     camera: CameraOperatorParams = field(default_factory=CameraOperatorParams)
     contact_approximation: str = "sap"
+    parallel_sides: bool = False
 
     def validate(self) -> None:
         """Raises ``ValueError`` naming the first bad option."""
@@ -110,7 +117,9 @@ class ValveRunOptions:
             )
 
     def is_default(self) -> bool:
-        return self == ValveRunOptions()
+        """Whether the results are the standard run's (``parallel_sides`` changes only
+        the wall time)."""
+        return dataclasses.replace(self, parallel_sides=False) == ValveRunOptions()
 
 
 __all__ = [

@@ -81,6 +81,11 @@ class CommunicationChannel(LeafSystem):
         outages: ``(start_s, duration_s)`` windows in which sent packets are lost.
         seed, stream: the random draws' seed; give each channel of a diagram its own
             ``stream``.
+        sample_lag: the sender's sample is taken this long after each sample time
+            ``k * period`` (s, below the period) and stamped with that time; a diagram
+            cut into halves (``scenarios.bilateral_split``) needs the input's value to
+            arrive from the other half in between. 0 (the default) samples at
+            ``k * period``.
     """
 
     def __init__(
@@ -95,6 +100,7 @@ class CommunicationChannel(LeafSystem):
         outages: Sequence[tuple[float, float]] = (),
         seed: int = 0,
         stream: int = 0,
+        sample_lag: float = 0.0,
     ):
         super().__init__()
         if size < 1 or not period > 0:
@@ -106,7 +112,10 @@ class CommunicationChannel(LeafSystem):
                 f"bad channel parameters: delay {delay}, jitter {jitter}, loss {loss}, "
                 f"burst_length {burst_length}"
             )
+        if not 0 <= sample_lag < 0.5 * period:
+            raise ValueError(f"sample_lag must be in [0, period / 2), got {sample_lag}")
         self._n, self._T = int(size), float(period)
+        self._lag = float(sample_lag)
         self._delay, self._jitter, self._loss = float(delay), float(jitter), float(loss)
         self._burst = float(burst_length)
         if self._burst > 1.0:
@@ -130,7 +139,7 @@ class CommunicationChannel(LeafSystem):
         x0[_SEND], x0[_HEADER : _HEADER + self._n] = -np.inf, 0.0
         self._x = self.DeclareDiscreteState(x0)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
-        self.DeclarePeriodicDiscreteUpdateEvent(self._T, 0.0, self._send)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._T, self._lag, self._send)
         # What the receiver holds changes only at the events, unless packets arrive in
         # between (a delay): then it depends on time too.
         deps = {self.discrete_state_ticket(self._x)}
@@ -152,6 +161,10 @@ class CommunicationChannel(LeafSystem):
     @property
     def period(self) -> float:
         return self._T
+
+    @property
+    def sample_lag(self) -> float:
+        return self._lag
 
     def _split(self, x: np.ndarray):
         """``(header and receiver's packet, slots (C, 2 + n))`` views of a state vector."""
@@ -189,7 +202,9 @@ class CommunicationChannel(LeafSystem):
         v = discrete_state.get_mutable_vector(self._x).get_mutable_value()
         x, slots = self._split(v)
         t = context.get_time()
-        k = int(round(t / self._T))
+        k = int(round((t - self._lag) / self._T))
+        if self._lag:
+            t = k * self._T  # the sample time, as Drake computes its periodic events
         if k < x[_NEXT]:  # sent already (an event handled twice at one time)
             return EventStatus.DidNothing()
         _deliver(x, slots, self._n, t)
