@@ -1,10 +1,13 @@
 """Real-time factor of one full four-valve trial (BENCHMARKS.md, issue 13).
 
     OMP_NUM_THREADS=1 python scripts/rtf_trial.py METHOD [--contact-approximation A] [--t-max S]
+        [--parallel-sides]
 
 Trial 0 of seed 0 on the default scene, the NN mapping from the cache, after a short
 one-valve warm-up trial (so numba's compile is not counted); prints one JSON line.
-``--t-max`` stops the trial after S simulated seconds (for profiles of its first part).
+``--t-max`` stops the trial after S simulated seconds (for profiles of its first part);
+``--parallel-sides`` runs each side in its own process and also prints how long each
+process waited for the other (``local_wait_s``, ``remote_wait_s``).
 """
 
 import argparse
@@ -58,6 +61,11 @@ def main(argv=None) -> None:
                 "cpu_rtf": round(m["cpu_real_time_factor"], 3),
                 "remote_deg": [round(x, 1) for x in m["remote_valve_angles_deg"]],
                 "force_n": round(m["force_mean_n"], 3),
+                **(
+                    {k: round(v, 2) for k, v in m["parallel_sides"].items()}
+                    if args.parallel_sides
+                    else {}
+                ),
             }
         )
     )

@@ -85,6 +85,9 @@ def test_split_trial_is_the_whole_trial_through_a_lossy_delayed_channel(setups):
     assert m["channels"]["reference"]["packets_lost"] > 50  # the channel did lose packets
     assert max(np.abs(split[2]["remote_valve0_state"][:, 1])) > 0.05  # valve 0 turned
     assert m["mapping_calls"] == whole[0]["mapping_calls"] > 1500
+    # Each process waits only while the other works (the waits do not overlap).
+    waits = m["parallel_sides"]
+    assert 0 < waits["local_wait_s"] + waits["remote_wait_s"] < m["wall_time_s"]
 
 
 @pytest.mark.slow

@@ -37,7 +37,7 @@ def _guard_faults(handles, ctx) -> dict:
     }
 
 
-def _report(handles, ctx) -> dict:
+def _report(handles, ctx, waited_s: float) -> dict:
     """What the whole diagram's caller reads from the remote half at the end."""
     from drake_teleop.scenarios.bilateral_handles import logs_to_dict
 
@@ -48,19 +48,22 @@ def _report(handles, ctx) -> dict:
         "mapping_eval": mapping.eval_stats(mapping.GetMyContextFromRoot(ctx)),
         "torque_limits": {s: c.torque_limits for s, c in handles.controllers.items()},
         "time": ctx.get_time(),
+        "wait_s": waited_s,
     }
 
 
-def _wait(conn, spin_s: float = 0.05) -> None:
+def _wait(conn, spin_s: float = 0.05) -> float:
     """Waits for a message, polling for ``spin_s`` before it sleeps: on a virtual machine
     a sleeping process wakes milliseconds late, which at 100 exchanges per simulated
     second costs more than the two cores gain (BENCHMARKS.md). A longer wait (the other
-    half building, the caller between calls) sleeps."""
-    t_end = time.perf_counter() + spin_s
+    half building, the caller between calls) sleeps. Returns the time waited (s)."""
+    t0 = time.perf_counter()
+    t_end = t0 + spin_s
     while not conn.poll(0):
         if time.perf_counter() > t_end:
             conn.poll(None)
-            return
+            break
+    return time.perf_counter() - t0
 
 
 def _worker(build, conn) -> None:
@@ -74,9 +77,12 @@ def _worker(build, conn) -> None:
         sim = Simulator(diagram)
         ctx = sim.get_mutable_context()
         conn.send(("ok", cut_values(diagram, cuts, ctx, initial=True)))
+        waited = 0.0  # for the local half's commands while advancing
         while True:
-            _wait(conn)
+            w = _wait(conn)
             cmd, *args = conn.recv()
+            if cmd == "advance":
+                waited += w
             if cmd == "init":
                 fix_cut_inputs(diagram, cuts, ctx, args[0])
                 handles.initialize_holds(ctx)
@@ -89,7 +95,7 @@ def _worker(build, conn) -> None:
                 sim.AdvanceTo(t)
                 conn.send(("ok", (cut_values(diagram, cuts, ctx), _guard_faults(handles, ctx))))
             elif cmd == "report":
-                conn.send(("ok", _report(handles, ctx)))
+                conn.send(("ok", _report(handles, ctx, waited)))
             else:  # "close"
                 break
     except BaseException as e:  # the message crosses the pipe; the parent raises it
@@ -117,6 +123,8 @@ class ParallelSides:
         simulator: the local half's initialized ``Simulator``.
         remote_guard_faults: the remote half's mapping guards' longest fault (s) by the
             side they feed, as of the last exchange.
+        wait_s: how long this process has waited for the remote half while advancing
+            (s); the remote half's own waits are in :meth:`remote_report`.
 
     Use as a context manager, or call :meth:`close`: the worker ends with it.
     """
@@ -152,6 +160,7 @@ class ParallelSides:
             self.close()
             raise
         self.remote_guard_faults: dict = {}
+        self.wait_s = 0.0
 
     def _send(self, *msg) -> None:
         try:
@@ -160,9 +169,11 @@ class ParallelSides:
             self._recv()  # the worker's own error, if it sent one
             raise RemoteSideError("the remote side's worker stopped") from None
 
-    def _recv(self):
+    def _recv(self, waits: bool = False):
         try:
-            _wait(self._conn)
+            w = _wait(self._conn)
+            if waits:
+                self.wait_s += w
             status, value = self._conn.recv()
         except (EOFError, OSError):
             code = self._proc.exitcode
@@ -185,7 +196,7 @@ class ParallelSides:
             self._send("advance", t_next, self._out)
             self._out = None
             self.simulator.AdvanceTo(t_next)
-            remote, self.remote_guard_faults = self._recv()
+            remote, self.remote_guard_faults = self._recv(waits=True)
             if t_next == t_exchange:
                 # Each side's value captured at the sample time, for the other's
                 # receivers, which sample just after it.
@@ -196,7 +207,8 @@ class ParallelSides:
 
     def remote_report(self) -> dict:
         """The remote half's logs (``logs_to_dict``), link stats, backward mapping's
-        evaluation stats, torque limits and time."""
+        evaluation stats, torque limits, time and ``wait_s`` (how long it waited for this
+        half while advancing)."""
         self._send("report")
         return self._recv()
 

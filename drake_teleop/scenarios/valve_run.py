@@ -340,6 +340,12 @@ def _simulate(run: _Run, handles, sim, advance, split):
             **stretch_along_path(mapping, arrays["p_local"]),
         }
     )
+    if split is not None:
+        # How unequal the halves are: each process's time waiting for the other.
+        metrics["parallel_sides"] = {
+            "local_wait_s": split.wait_s,
+            "remote_wait_s": remote["wait_s"],
+        }
     if refit is not None:
         upd = handles.systems["mapping_updater"]
         upd_ctx = upd.GetMyContextFromRoot(ctx)
