@@ -141,7 +141,9 @@ def MakeBilateralTeleopDiagram(
         raise ValueError("make_operator needs a simulated local side and no script")
     fake_drivers = tuple(fake_drivers)
     if half is not None:
-        _check_half(config, half, script, meshcat, extensions, refit, make_operator)
+        from drake_teleop.scenarios.bilateral_split import check_half
+
+        check_half(config, half, script, meshcat, extensions, refit, make_operator)
     for side in SIDES:
         cfg = getattr(config, side)
         if side in fake_drivers and not cfg.interface.is_lcm:
@@ -353,31 +355,8 @@ def MakeBilateralTeleopDiagram(
             )
         place_worlds(meshcat, config)
 
-    cuts = None
-    if half is not None:
-        from drake_teleop.scenarios.bilateral_split import keep_half, partition
-
-        # Sort the handles first: the removed systems are gone once removed.
-        side_of = partition(builder, plants)
-
-        def mine(d):
-            return {k: v for k, v in d.items() if side_of[v.get_name()] == half}
-
-        plants, scene_graphs, controllers, grippers = (
-            mine(d) for d in (plants, scene_graphs, controllers, grippers)
-        )
-        holds, loggers, systems = mine(holds), mine(loggers), mine(systems)
-        robots, valves = {half: robots[half]}, {half: valves[half]}
-        fwd = fwd if side_of[fwd.get_name()] == half else None
-        bwd = bwd if side_of[bwd.get_name()] == half else None
-        if operator is not None and side_of[operator.get_name()] != half:
-            operator = None
-        link = link.half({name for name, side in side_of.items() if side == half})
-        cuts = keep_half(builder, half, side_of)
-    diagram = builder.Build()
-    diagram.set_name("bilateral_teleop" if half is None else f"bilateral_teleop_{half}")
-    return BilateralTeleopDiagram(
-        diagram=diagram,
+    handles = BilateralTeleopDiagram(
+        diagram=None,
         config=config,
         plants=plants,
         scene_graphs=scene_graphs,
@@ -395,27 +374,14 @@ def MakeBilateralTeleopDiagram(
         lcms=lcms,
         meshcat=meshcat,
         link=link,
-        cuts=cuts,
     )
+    if half is not None:
+        from drake_teleop.scenarios.bilateral_split import cut_to_half
 
-
-def _check_half(config, half, script, meshcat, extensions, refit, make_operator) -> None:
-    """What a half diagram cannot have (one-line ``ValueError`` s)."""
-    if half not in SIDES:
-        raise ValueError(f"half must be one of {SIDES}, got {half!r}")
-    why = None
-    if any(getattr(config, side).interface.is_lcm for side in SIDES):
-        why = "a robot over LCM"
-    elif script is None or make_operator is not None:
-        why = "an operator other than the script"
-    elif refit is not None:
-        why = "the online re-fit (it watches both worlds)"
-    elif meshcat is not None or extensions:
-        why = "Meshcat or scene extensions"
-    elif not config.safety.enabled and bilateral_link.latent_hold(config) is not None:
-        why = "an evaluation latency but no link layer"
-    if why is not None:
-        raise ValueError(f"the sides cannot run in parallel with {why}")
+        handles = cut_to_half(builder, handles, half)
+    handles.diagram = builder.Build()
+    handles.diagram.set_name("bilateral_teleop" if half is None else f"bilateral_teleop_{half}")
+    return handles
 
 
 __all__ = [

@@ -19,18 +19,21 @@ event handling as the whole diagram's receiver), the two halves stop
 hold's offset), stamping their packets with the sample time itself.
 
 :func:`partition` assigns each system of a built-up :class:`DiagramBuilder` to a side,
-:func:`keep_half` removes the other side's systems and exports the cut ports;
+:func:`keep_half` removes the other side's systems and exports the cut ports
+(:func:`cut_to_half` also keeps the handles of the side's systems);
 :class:`~.bilateral_split_run.ParallelSides` runs the two halves in lockstep.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.systems.primitives import ZeroOrderHold
 
 from drake_teleop.scenarios.bilateral_config import SIDES
+from drake_teleop.scenarios.bilateral_link import CHANNELS, latent_hold
 from drake_teleop.systems.channel import CommunicationChannel
 
 #: Systems whose input may be cut: they read it only at their periodic (and
@@ -190,6 +193,74 @@ def keep_half(builder, side: str, sides: dict) -> Cuts:
     return cuts
 
 
+def check_half(config, half, script, meshcat, extensions, refit, make_operator) -> None:
+    """What a half diagram cannot have (``MakeBilateralTeleopDiagram``'s arguments).
+
+    Raises:
+        ValueError: one line naming what cannot be split.
+    """
+    if half not in SIDES:
+        raise ValueError(f"half must be one of {SIDES}, got {half!r}")
+    why = None
+    if any(getattr(config, side).interface.is_lcm for side in SIDES):
+        why = "a robot over LCM"
+    elif script is None or make_operator is not None:
+        why = "an operator other than the script"
+    elif refit is not None:
+        why = "the online re-fit (it watches both worlds)"
+    elif meshcat is not None or extensions:
+        why = "Meshcat or scene extensions"
+    elif not config.safety.enabled and latent_hold(config) is not None:
+        why = "an evaluation latency but no link layer"
+    if why is not None:
+        raise ValueError(f"the sides cannot run in parallel with {why}")
+
+
+def cut_to_half(builder, handles, side: str):
+    """Cuts the populated ``builder`` to ``side``'s half.
+
+    Args:
+        handles: the whole diagram's handles, not yet built (``diagram`` ``None``).
+
+    Returns:
+        ``handles`` holding only this side's entries (the other mapping system ``None``)
+        and the half's :class:`Cuts` as ``cuts``.
+    """
+    # Sort the handles first: a removed system is deleted with its handles.
+    side_of = partition(builder, handles.plants)
+
+    def mine(d):
+        return {k: v for k, v in d.items() if side_of[v.get_name()] == side}
+
+    def one(s):
+        return s if s is not None and side_of[s.get_name()] == side else None
+
+    kept = {name for name, s in side_of.items() if s == side}
+    half = dataclasses.replace(
+        handles,
+        **{
+            name: mine(getattr(handles, name))
+            for name in (
+                "plants",
+                "scene_graphs",
+                "controllers",
+                "grippers",
+                "holds",
+                "loggers",
+                "systems",
+            )
+        },  # fmt: skip
+        robots={side: handles.robots[side]},
+        valves={side: handles.valves[side]},
+        forward_mapping=one(handles.forward_mapping),
+        backward_mapping=one(handles.backward_mapping),
+        operator=one(handles.operator),
+        link=handles.link.half(kept),
+    )
+    half.cuts = keep_half(builder, side, side_of)
+    return half
+
+
 def cut_values(diagram, cuts: Cuts, root_context, *, initial: bool = False) -> dict:
     """This half's cut outputs at ``root_context``: key -> value (a copy).
 
@@ -223,8 +294,6 @@ def next_exchange_time(t: float, period: float) -> float:
 
 def merge_link_stats(a: dict, b: dict) -> dict:
     """The two halves' ``LinkHandles.stats`` as the whole diagram's would be."""
-    from drake_teleop.scenarios.bilateral_link import CHANNELS
-
     if not a or not b:
         return a or b
     channels = {**a["channels"], **b["channels"]}
@@ -245,6 +314,8 @@ __all__ = [
     "Cuts",
     "SAMPLERS",
     "SplitError",
+    "check_half",
+    "cut_to_half",
     "cut_values",
     "fix_cut_inputs",
     "keep_half",
