@@ -25,6 +25,7 @@ from drake_teleop.scenarios.link_config import ChannelConfig, SafetyConfig
 from drake_teleop.scenarios.valve_run import run_trial
 from drake_teleop.scenarios.valve_run_config import ValveRunOptions
 from drake_teleop.scenarios.valve_setup import make_config
+from drake_teleop.systems.channel import CommunicationChannel
 
 # Wall and CPU time differ from run to run; so does the time a mapping call takes.
 TIMING = {"wall_time_s", "real_time_factor", "cpu_time_s", "cpu_real_time_factor"}
@@ -171,6 +172,11 @@ def test_half_refuses_what_reads_both_sides(setups):
     lcm.remote.valves = []
     with pytest.raises(ValueError, match="robot over LCM"):
         MakeBilateralTeleopDiagram(lcm, mapping, script=script, half="local")
+
+
+def test_a_channel_lag_of_half_its_period_or_more_is_refused():
+    with pytest.raises(ValueError, match=r"sample_lag must be in \[0, period / 2\)"):
+        CommunicationChannel(1, 0.01, sample_lag=0.005)
 
 
 def test_a_failing_remote_half_is_a_one_line_error(setups):

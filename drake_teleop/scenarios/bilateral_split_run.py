@@ -143,8 +143,8 @@ class ParallelSides:
         child.close()
         try:
             self.handles = h = build("local")  # while the worker builds its half
-            if h.cuts.inputs and not h.cuts.period > 0:
-                raise ValueError("the cut signals have no sample period")
+            if not h.cuts.period > 0:  # the halves would never exchange
+                raise ValueError("no sampled signal passes between the two sides")
             self._period = h.cuts.period
             self.simulator = sim = Simulator(h.diagram)
             ctx = sim.get_mutable_context()
