@@ -57,7 +57,7 @@ def _both(setups, method, **kw):
                 valves=[0],
                 options=options,
                 **kw,
-            )  # fmt: skip
+            )
         )
     return runs
 

@@ -40,23 +40,6 @@ class LinkHandles:
     feedback: DelayAwareFeedback | None = None
     torque_guards: dict = field(default_factory=dict)
 
-    def half(self, kept: set) -> "LinkHandles":
-        """The handles of the systems named in ``kept`` (one side's half)."""
-
-        def mine(d):
-            return {k: v for k, v in d.items() if v.get_name() in kept}
-
-        def one(s):
-            return s if s is not None and s.get_name() in kept else None
-
-        return LinkHandles(
-            channels=mine(self.channels),
-            mapping_guards=mine(self.mapping_guards),
-            reference_safety=one(self.reference_safety),
-            feedback=one(self.feedback),
-            torque_guards=mine(self.torque_guards),
-        )
-
     def stats(self, root_context) -> dict:
         """Per channel its packet counts and largest gap, and the mapping faults (JSON-ready)."""
         out: dict = {"channels": {}}

@@ -235,7 +235,7 @@ def cut_to_half(builder, handles, side: str):
     def one(s):
         return s if s is not None and side_of[s.get_name()] == side else None
 
-    kept = {name for name, s in side_of.items() if s == side}
+    link = handles.link
     half = dataclasses.replace(
         handles,
         **{
@@ -249,13 +249,20 @@ def cut_to_half(builder, handles, side: str):
                 "loggers",
                 "systems",
             )
-        },  # fmt: skip
+        },
         robots={side: handles.robots[side]},
         valves={side: handles.valves[side]},
         forward_mapping=one(handles.forward_mapping),
         backward_mapping=one(handles.backward_mapping),
         operator=one(handles.operator),
-        link=handles.link.half(kept),
+        link=dataclasses.replace(
+            link,
+            channels=mine(link.channels),
+            mapping_guards=mine(link.mapping_guards),
+            torque_guards=mine(link.torque_guards),
+            reference_safety=one(link.reference_safety),
+            feedback=one(link.feedback),
+        ),
     )
     half.cuts = keep_half(builder, side, side_of)
     return half

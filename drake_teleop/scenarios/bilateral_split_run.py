@@ -2,10 +2,11 @@
 
 :class:`ParallelSides` builds the local half (:mod:`.bilateral_split`) in this process
 and the remote half in a forked worker process; each has its own ``Simulator``. They
-step in parallel from one sample time of the cut signals to the next (every
-``reference_period``); at each, each half evaluates its cut outputs and the other fixes
-them on its cut inputs before it handles that time's events. This is the whole diagram's
-simulation, in the same floats, in about half the wall time when both cores are free.
+step in parallel from one exchange to the next, ``SAMPLE_LAG / 2`` after each sample time
+of the cut signals (every ``reference_period``): each half has captured what it sends at
+the sample time, and the other fixes it on its cut inputs before its receivers sample, at
+``SAMPLE_LAG``. This is the whole diagram's simulation in the same floats, 1.5-2.2x
+faster on two free cores (BENCHMARKS.md, "Each side in its own process").
 """
 
 from __future__ import annotations
@@ -47,7 +48,6 @@ def _report(handles, ctx, waited_s: float) -> dict:
         "link": handles.link.stats(ctx) if handles.link.channels else {},
         "mapping_eval": mapping.eval_stats(mapping.GetMyContextFromRoot(ctx)),
         "torque_limits": {s: c.torque_limits for s, c in handles.controllers.items()},
-        "time": ctx.get_time(),
         "wait_s": waited_s,
     }
 
@@ -182,11 +182,6 @@ class ParallelSides:
             raise RemoteSideError(f"remote side: {value}")
         return value
 
-    @property
-    def context(self):
-        """The local half's root context."""
-        return self.simulator.get_context()
-
     def advance_to(self, t: float) -> None:
         """Advances both halves to ``t`` (a stop request ends it at the next sample)."""
         h, ctx = self.handles, self.simulator.get_mutable_context()
@@ -207,7 +202,7 @@ class ParallelSides:
 
     def remote_report(self) -> dict:
         """The remote half's logs (``logs_to_dict``), link stats, backward mapping's
-        evaluation stats, torque limits, time and ``wait_s`` (how long it waited for this
+        evaluation stats, torque limits and ``wait_s`` (how long it waited for this
         half while advancing)."""
         self._send("report")
         return self._recv()

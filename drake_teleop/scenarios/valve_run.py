@@ -198,8 +198,10 @@ def run_trial(
         sim = handles.create_simulator()
         advance = sim.AdvanceTo
     run = TrialRun(
-        sc, method, trial, mapping, fit_info, valves, goals, t_max, progress, camera, watched,
-        refit, config, animation, extensions, meshcat, replay_html,
+        sc=sc, method=method, trial=trial, mapping=mapping, fit_info=fit_info,
+        valves=valves, goals=goals, t_max=t_max, progress=progress, camera=camera,
+        watched=watched, refit=refit, config=config, animation=animation,
+        extensions=extensions, meshcat=meshcat, replay_html=replay_html,
     )  # fmt: skip
     try:
         return simulate(run, handles, sim, advance, split)
