@@ -8,10 +8,11 @@ draws (``default_rng([seed, stream, k])``: ``u_loss``, ``u_jitter``) and compare
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import LogVectorOutput, ZeroOrderHold
+from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, ZeroOrderHold
 
 from drake_teleop.systems.channel import CommunicationChannel
+from drake_teleop.systems.feedback import DelayAwareFeedback
 
 T = 0.01
 
@@ -59,6 +60,36 @@ def test_ideal_channel_is_the_hold():
     out, stats = _run(0.5, log_period=0.001)
     np.testing.assert_array_equal(out["value"], out["hold"])
     assert stats["packets_lost"] == 0 and stats["packets_sent"] == 50
+
+
+def test_ideal_channel_shortcut_keeps_the_general_sends_state():
+    # An ideal channel hands each packet over without the in-flight slots' search; its
+    # whole state (counts, receiver, the slot it leaves behind) must be the general
+    # send's, as must its outputs (here with the general path forced).
+    states = []
+    for shortcut in (True, False):
+        b = DiagramBuilder()
+        clock = b.AddSystem(_Clock())
+        ch = b.AddSystem(CommunicationChannel(1, T, sample_lag=1e-6))
+        ch._ideal = shortcut
+        b.Connect(clock.get_output_port(), ch.GetInputPort("input"))
+        sim = Simulator(b.Build())
+        sim.AdvanceTo(0.255)
+        ctx = ch.GetMyContextFromRoot(sim.get_context())
+        states.append(
+            (
+                ctx.get_discrete_state(0).CopyToVector(),
+                ch.GetOutputPort("value").Eval(ctx),
+                ch.GetOutputPort("age").Eval(ctx),
+                ch.stats(ctx),
+            )
+        )
+    (x0, v0, a0, s0), (x1, v1, a1, s1) = states
+    np.testing.assert_array_equal(x0, x1)
+    np.testing.assert_array_equal(v0, v1)
+    np.testing.assert_array_equal(a0, a1)
+    assert s0 == s1 and s0["packets_sent"] == 26
+    assert v0[0] == pytest.approx(0.25 + 1e-6, abs=1e-12)  # sampled 1 us after 0.25 s
 
 
 def test_fixed_delay():
@@ -149,3 +180,94 @@ def test_auto_feedback_law_numbers():
     assert coupling_scale("auto", 0.01, t0, True) == 0.0  # stale feedback: unilateral
     assert coupling_scale("full", 0.4, t0, True) == 1.0
     assert coupling_scale("none", 0.0, t0, False) == 0.0
+
+
+class _Reference(LeafSystem):
+    """A moving pose ``[p (3), q (4)]`` and twist (6) of the time, as a mapping sends."""
+
+    def __init__(self):
+        super().__init__()
+        self.DeclareVectorOutputPort("y", BasicVector(13), self._calc)
+
+    def _calc(self, context, output):
+        t = context.get_time()
+        half = 0.5 * np.sin(t)
+        output.SetFromVector(
+            [0.4 + 0.1 * t, np.cos(3 * t), 0.3, np.cos(half), 0, 0, np.sin(half)] + [0.1] * 6
+        )
+
+
+class _CountingFeedback(DelayAwareFeedback):
+    calls = 0
+
+    def _calc_out(self, context, value):
+        type(self).calls += 1
+        super()._calc_out(context, value)
+
+
+class _Stepper(LeafSystem):
+    """A 1 kHz discrete update that reads the shaped pose, as the local controller does."""
+
+    def __init__(self):
+        super().__init__()
+        self._u = self.DeclareVectorInputPort("u", 7)
+        self.DeclareDiscreteState(7)
+        self.DeclarePeriodicDiscreteUpdateEvent(1e-3, 0.0, self._update)
+
+    def _update(self, context, discrete_state):
+        discrete_state.get_mutable_vector(0).SetFromVector(self._u.Eval(context))
+        return EventStatus.Succeeded()
+
+
+def _feedback_run(channel_kw, stale_timeout, ideal_link_period):
+    """Reference -> channel -> feedback (auto) -> a 1 kHz reader; the 1 ms log of the
+    shaped pose and coupling, and how often the feedback computed them."""
+    from drake_teleop.systems.signals import Splitter
+
+    b = DiagramBuilder()
+    ref = b.AddSystem(_Reference())
+    ch = b.AddSystem(CommunicationChannel(13, T, **channel_kw))
+    split = b.AddSystem(Splitter([7, 6]))
+    _CountingFeedback.calls = 0
+    fb = b.AddSystem(
+        _CountingFeedback(
+            "auto",
+            round_trip_threshold=0.067,
+            stale_timeout=stale_timeout,
+            ideal_link_period=ideal_link_period,
+        )
+    )
+    local = b.AddSystem(ConstantVectorSource([0.5, 0.0, 0.3, 1.0, 0.0, 0.0, 0.0]))
+    reader = b.AddSystem(_Stepper())
+    b.Connect(ref.get_output_port(), ch.GetInputPort("input"))
+    b.Connect(ch.GetOutputPort("value"), split.get_input_port(0))
+    b.Connect(split.get_output_port(0), fb.GetInputPort("reference_pose"))
+    b.Connect(split.get_output_port(1), fb.GetInputPort("reference_velocity"))
+    b.Connect(ch.GetOutputPort("latency"), fb.GetInputPort("latency"))
+    b.Connect(ch.GetOutputPort("age"), fb.GetInputPort("age"))
+    b.Connect(local.get_output_port(), fb.GetInputPort("ee_pose"))
+    b.Connect(fb.GetOutputPort("desired_pose"), reader.get_input_port(0))
+    pose = LogVectorOutput(fb.GetOutputPort("desired_pose"), b, 1e-3)
+    coupling = LogVectorOutput(fb.GetOutputPort("coupling"), b, 1e-3)
+    d = b.Build()
+    sim = Simulator(d)
+    sim.AdvanceTo(1.0)
+    ctx = sim.get_context()
+    logs = [g.FindLog(ctx).data() for g in (pose, coupling)]
+    return logs, _CountingFeedback.calls
+
+
+def test_auto_feedback_over_an_ideal_link_is_evaluated_per_packet_in_the_same_floats():
+    # Auto mode reads the packet's age at every step; over a link that neither delays
+    # nor loses, the age never reaches the stale timeout and the latency is 0, so s = 1
+    # throughout and the feedback need only run when a packet arrives.
+    (pose0, s0), per_step = _feedback_run({}, 0.1, None)
+    (pose1, s1), per_packet = _feedback_run({}, 0.1, T)
+    assert per_step >= 1000 and per_packet <= 105
+    np.testing.assert_array_equal(pose1, pose0)
+    assert (s1 == 1.0).all() and (s0 == 1.0).all()
+    # The reference moves, so equal logs are not two constants.
+    assert np.ptp(pose0[0]) > 0.05
+    # A timeout the age can reach keeps the per-step check (here it goes stale: s = 0).
+    (_, s2), calls = _feedback_run({}, 0.005, T)
+    assert calls >= 1000 and (s2 == 0.0).any()

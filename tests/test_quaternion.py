@@ -184,3 +184,21 @@ def test_every_function_batches_over_leading_axes(rng):
             for name, value in single.items():
                 assert batched[name][i, j].shape == np.shape(value), name
                 np.testing.assert_allclose(batched[name][i, j], value, atol=1e-12, err_msg=name)
+
+
+def test_cross_is_numpys_cross_in_the_same_floats():
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(500, 3)), rng.normal(size=(500, 3))
+    np.testing.assert_array_equal(quat.cross(a, b), np.cross(a, b))
+    np.testing.assert_array_equal(quat.cross(a[0], b), np.cross(a[0], b))  # broadcast
+    np.testing.assert_array_equal(quat.cross(a[0], b[0]), np.cross(a[0], b[0]))
+
+
+def test_exp_takes_the_series_only_where_the_vector_is_tiny():
+    # A batch that mixes tiny and ordinary vectors gives each row what it gives alone.
+    r = np.array([[1e-14, 0.0, 0.0], [0.3, -0.2, 0.1], [0.0, 0.0, 0.0]])
+    rows = np.array([quat.exp(x) for x in r])
+    np.testing.assert_array_equal(quat.exp(r), rows)
+    np.testing.assert_array_equal(rows[2], [1.0, 0.0, 0.0, 0.0])
+    n = np.linalg.norm(r[1:2], axis=-1)[0]  # as exp computes it
+    np.testing.assert_array_equal(rows[1], np.r_[np.cos(n), r[1] * (np.sin(n) / n)])

@@ -112,6 +112,8 @@ def _flow_inverse(xp, couplings, S, y):
 def _left_jacobian_coeffs(theta):
     """``(1 - cos t) / t^2`` and ``(t - sin t) / t^3`` with their series near 0."""
     small = theta < 1e-4
+    if not small.any():  # the usual case: the series are not computed
+        return (1.0 - np.cos(theta)) / theta**2, (theta - np.sin(theta)) / theta**3
     ts = np.where(small, 1.0, theta)
     a = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(ts)) / ts**2)
     b = np.where(small, 1.0 / 6.0 - theta**2 / 120.0, (ts - np.sin(ts)) / ts**3)
@@ -119,11 +121,13 @@ def _left_jacobian_coeffs(theta):
 
 
 def _skew(v):
-    z = np.zeros(v.shape[:-1])
+    """``[v]x`` as (..., 3, 3), filled in place (this runs at every evaluation)."""
     x, y, w = v[..., 0], v[..., 1], v[..., 2]
-    return np.stack(
-        [np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2
-    )
+    K = np.zeros(v.shape[:-1] + (3, 3))
+    K[..., 0, 1], K[..., 0, 2] = -w, y
+    K[..., 1, 0], K[..., 1, 2] = w, -x
+    K[..., 2, 0], K[..., 2, 1] = -y, x
+    return K
 
 
 def _report(mapping, local, remote, t0, converged, steps, extra) -> FitReport:

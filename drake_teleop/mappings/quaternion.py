@@ -23,17 +23,16 @@ def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a * b`` (broadcast over leading axes)."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    # Filled in place rather than stacked: this runs at every mapping evaluation, where
+    # NumPy's per-call overhead outweighs the arithmetic on one quaternion.
+    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = aw * bw - ax * bx - ay * by - az * bz
+    out[..., 1] = aw * bx + ax * bw + ay * bz - az * by
+    out[..., 2] = aw * by - ax * bz + ay * bw + az * bx
+    out[..., 3] = aw * bz + ax * by - ay * bx + az * bw
+    return out
 
 
 def conjugate(q: np.ndarray) -> np.ndarray:
@@ -70,8 +69,13 @@ def exp(r: np.ndarray) -> np.ndarray:
     """Paper's quaternion exponential, ``(..., 3) -> (..., 4)``: ``[cos|r|, sin|r| r/|r|]``."""
     r = np.asarray(r, dtype=float)
     n = np.linalg.norm(r, axis=-1)
-    sinc = np.where(n > _SMALL, np.sin(n) / np.where(n > _SMALL, n, 1.0), 1.0)
-    return np.concatenate([np.cos(n)[..., None], r * sinc[..., None]], axis=-1)
+    big = n > _SMALL
+    # Away from 0 (every sample of a mapping in use) the series branch is not computed.
+    sinc = np.sin(n) / n if big.all() else np.where(big, np.sin(n) / np.where(big, n, 1.0), 1.0)
+    out = np.empty(r.shape[:-1] + (4,))
+    out[..., 0] = np.cos(n)
+    out[..., 1:] = r * sinc[..., None]
+    return out
 
 
 def power(q: np.ndarray, t) -> np.ndarray:
@@ -80,14 +84,26 @@ def power(q: np.ndarray, t) -> np.ndarray:
     return exp(log(q) * t[..., None])
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of 3-vectors (broadcast over leading axes), in the same floats: each
+    entry is the same two products and difference, without ``np.cross``'s axis moves."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate 3-vectors ``v`` by unit quaternions ``q``."""
     q = np.asarray(q, dtype=float)
     v = np.asarray(v, dtype=float)
     w = q[..., :1]
     u = q[..., 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    t = 2.0 * cross(u, v)
+    return v + w * t + cross(u, t)
 
 
 def distance(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:

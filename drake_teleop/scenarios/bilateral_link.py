@@ -205,6 +205,7 @@ def add_reference_paths(
                     config.feedback.mode,
                     round_trip_threshold=config.feedback.round_trip_threshold_s,
                     stale_timeout=s.stale_timeout_s,
+                    ideal_link_period=period if config.channel.is_ideal() else None,
                 ),
                 "local_feedback",
             )

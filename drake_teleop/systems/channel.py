@@ -131,6 +131,8 @@ class CommunicationChannel(LeafSystem):
         self._outages = [(float(s), float(s) + float(d)) for s, d in outages if d > 0]
         self._seed, self._stream = int(seed), int(stream)
         self._delayed = self._delay > 0 or self._jitter > 0
+        # Every packet arrives the instant it is sent (and so is handed over at once).
+        self._ideal = not self._delayed and self._loss == 0 and not self._outages
 
         self._in = self.DeclareVectorInputPort("input", self._n)
         self._slots = int(np.ceil((self._delay + self._jitter) / self._T)) + 2
@@ -207,6 +209,9 @@ class CommunicationChannel(LeafSystem):
             t = k * self._T  # the sample time, as Drake computes its periodic events
         if k < x[_NEXT]:  # sent already (an event handled twice at one time)
             return EventStatus.DidNothing()
+        if self._ideal:
+            self._send_ideal(context, x, slots, k, t)
+            return EventStatus.Succeeded()
         _deliver(x, slots, self._n, t)
         x[_NEXT] = k + 1
         x[_SENT] += 1
@@ -228,6 +233,21 @@ class CommunicationChannel(LeafSystem):
         if arrival <= t + _EPS:
             _deliver(x, slots, self._n, t)
         return EventStatus.Succeeded()
+
+    def _send_ideal(self, context, x, slots, k, t) -> None:
+        """What the general send does for a packet that cannot be lost and arrives at
+        once, in the same floats and state, without its slot search (three channels send
+        100 times a second)."""
+        x[_NEXT] = k + 1
+        x[_SENT] += 1
+        u = self._in.Eval(context)
+        # Slot 0 is the first free one, as every packet before was handed over at once;
+        # it keeps the value, as the general path leaves it.
+        slots[0, 2:] = u
+        arrival = t + self._delay + self._jitter * 0.0
+        x[_GAP] = max(x[_GAP], arrival - x[_ARRIVAL])
+        x[_SEND], x[_ARRIVAL] = t, arrival
+        x[_HEADER : _HEADER + self._n] = u
 
     def _newest(self, context):
         """``(send, arrival, value)`` of the receiver's newest packet at the context's time."""

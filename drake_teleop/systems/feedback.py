@@ -59,24 +59,45 @@ class DelayAwareFeedback(LeafSystem):
         mode: ``"auto"``, ``"full"`` or ``"none"``.
         round_trip_threshold: ``auto`` keeps ``s = 1`` up to this round trip (s).
         stale_timeout: feedback older than this (s) is stale (``auto``: ``s = 0``).
+        ideal_link_period: the packet period (s) of a link that neither delays nor loses
+            packets (``ChannelConfig.is_ideal``), or ``None``. Over such a link every
+            packet arrives the instant it is sent, once per period, so the latency is 0
+            and the age never exceeds the period: with ``stale_timeout`` above it,
+            ``auto`` is ``s = 1`` throughout, and is evaluated as ``full`` is (only when
+            a packet arrives), in the same floats.
     """
 
-    def __init__(self, mode: str, *, round_trip_threshold: float, stale_timeout: float):
+    def __init__(
+        self,
+        mode: str,
+        *,
+        round_trip_threshold: float,
+        stale_timeout: float,
+        ideal_link_period: float | None = None,
+    ):
         super().__init__()
         if mode not in MODES:
             raise ValueError(f"feedback mode must be one of {MODES}, got {mode!r}")
         self._mode = mode
         self._threshold, self._timeout = float(round_trip_threshold), float(stale_timeout)
+        # Twice the period: the age reaches the period itself (plus a half diagram's
+        # sample lag) just before each packet, and must stay clear of the timeout.
+        self._always_full = mode == "full" or (
+            mode == "auto"
+            and ideal_link_period is not None
+            and self._timeout > 2.0 * float(ideal_link_period)
+        )
         self._pose_in = self.DeclareVectorInputPort("reference_pose", 7)
         self._vel_in = self.DeclareVectorInputPort("reference_velocity", 6)
         self._lat_in = self.DeclareVectorInputPort("latency", 1)
         self._age_in = self.DeclareVectorInputPort("age", 1)
         self._ee_in = self.DeclareVectorInputPort("ee_pose", 7)
-        # "full" never looks at the delay or the local pose: its output changes only
-        # with the reference (so the diagram evaluates it as rarely as before).
+        # "full" (and "auto" over an ideal link) never looks at the delay or the local
+        # pose: its output changes only with the reference, so the 1 kHz controller does
+        # not re-run it on an unchanged 100 Hz packet (BENCHMARKS.md).
         deps = (
             {self._pose_in.ticket(), self._vel_in.ticket()}
-            if mode == "full"
+            if self._always_full
             else {self.all_input_ports_ticket()}
         )
         # [pose (7), velocity (6), s (1)]: computed once per step and shared by the three
@@ -113,6 +134,8 @@ class DelayAwareFeedback(LeafSystem):
         return self._mode
 
     def _scale(self, context) -> float:
+        if self._always_full:
+            return 1.0
         if self._mode != "auto":
             return coupling_scale(self._mode, 0.0, self._threshold, False)
         stale = self._age_in.Eval(context)[0] > self._timeout

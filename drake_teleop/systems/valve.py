@@ -92,8 +92,14 @@ class ValveFriction(LeafSystem):
         return float(tau[0]) if np.ndim(omega) == 0 and self._n == 1 else tau
 
     def _calc_actuation(self, context, output) -> None:
-        x = self._state_in.Eval(context)
-        output.SetFromVector(self.torque(x[1::2]))
+        # torque()'s arithmetic, operation for operation, written into the output
+        # (this runs at 1 kHz per side).
+        omega = self._state_in.Eval(context)[1::2]
+        tau = output.get_mutable_value()
+        np.divide(omega, self._omega_s, out=tau)
+        np.tanh(tau, out=tau)
+        np.multiply(-self._tau_c, tau, out=tau)
+        tau -= self._b_v * omega
 
     def _calc_angle(self, context, output) -> None:
         output.SetFromVector(self._state_in.Eval(context)[0::2])
