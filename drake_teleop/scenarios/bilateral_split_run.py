@@ -12,6 +12,7 @@ faster on two free cores (BENCHMARKS.md, "Each side in its own process").
 from __future__ import annotations
 
 import multiprocessing
+import select
 import signal
 import time
 
@@ -52,14 +53,22 @@ def _report(handles, ctx, waited_s: float) -> dict:
     }
 
 
-def _wait(conn, spin_s: float = 0.05) -> float:
+def _poller(conn):
+    """A ``select.poll`` on ``conn``: polled in a loop it costs a tenth of
+    ``conn.poll(0)``, which builds a selector at every call."""
+    poller = select.poll()
+    poller.register(conn.fileno(), select.POLLIN)
+    return poller
+
+
+def _wait(conn, poller, spin_s: float = 0.05) -> float:
     """Waits for a message, polling for ``spin_s`` before it sleeps: on a virtual machine
     a sleeping process wakes milliseconds late, which at 100 exchanges per simulated
     second costs more than the two cores gain (BENCHMARKS.md). A longer wait (the other
     half building, the caller between calls) sleeps. Returns the time waited (s)."""
     t0 = time.perf_counter()
     t_end = t0 + spin_s
-    while not conn.poll(0):
+    while not poller.poll(0):  # (a closed pipe reports too: recv then raises)
         if time.perf_counter() > t_end:
             conn.poll(None)
             break
@@ -78,8 +87,9 @@ def _worker(build, conn) -> None:
         ctx = sim.get_mutable_context()
         conn.send(("ok", cut_values(diagram, cuts, ctx, initial=True)))
         waited = 0.0  # for the local half's commands while advancing
+        poller = _poller(conn)
         while True:
-            w = _wait(conn)
+            w = _wait(conn, poller)
             cmd, *args = conn.recv()
             if cmd == "advance":
                 waited += w
@@ -137,6 +147,7 @@ class ParallelSides:
             )
         mp = multiprocessing.get_context("fork")
         self._conn, child = mp.Pipe()
+        self._poller = _poller(self._conn)
         self._proc = mp.Process(target=_worker, args=(build, child), name="remote_side")
         self._proc.daemon = True
         self._proc.start()
@@ -171,7 +182,7 @@ class ParallelSides:
 
     def _recv(self, waits: bool = False):
         try:
-            w = _wait(self._conn)
+            w = _wait(self._conn, self._poller)
             if waits:
                 self.wait_s += w
             status, value = self._conn.recv()
