@@ -19,6 +19,12 @@ IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 _SMALL = 1e-12
 
 
+def _empty_for(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """An uninitialised result of ``a``'s and ``b``'s broadcast shape (the usual case, equal
+    shapes, without ``np.broadcast_shapes``' cost)."""
+    return np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
+
+
 def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a * b`` (broadcast over leading axes)."""
     a = np.asarray(a, dtype=float)
@@ -27,7 +33,7 @@ def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     # Filled in place rather than stacked: this runs at every mapping evaluation, where
     # NumPy's per-call overhead outweighs the arithmetic on one quaternion.
-    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
+    out = _empty_for(a, b)
     out[..., 0] = aw * bw - ax * bx - ay * by - az * bz
     out[..., 1] = aw * bx + ax * bw + ay * bz - az * by
     out[..., 2] = aw * by - ax * bz + ay * bw + az * bx
@@ -89,7 +95,7 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     entry is the same two products and difference, without ``np.cross``'s axis moves."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
+    out = _empty_for(a, b)
     out[..., 0] = a1 * b2 - a2 * b1
     out[..., 1] = a2 * b0 - a0 * b2
     out[..., 2] = a0 * b1 - a1 * b0

@@ -40,6 +40,13 @@ class LinkHandles:
     feedback: DelayAwareFeedback | None = None
     torque_guards: dict = field(default_factory=dict)
 
+    def longest_faults(self, root_context) -> dict:
+        """Each mapping guard's longest run of faulty samples (s), by the side it feeds."""
+        return {
+            side: g.longest_fault_s(g.GetMyContextFromRoot(root_context))
+            for side, g in self.mapping_guards.items()
+        }
+
     def stats(self, root_context) -> dict:
         """Per channel its packet counts and largest gap, and the mapping faults (JSON-ready)."""
         out: dict = {"channels": {}}
@@ -49,11 +56,7 @@ class LinkHandles:
             g.faults(g.GetMyContextFromRoot(root_context)) for g in self.mapping_guards.values()
         )
         out["longest_mapping_fault_s"] = max(
-            (
-                g.longest_fault_s(g.GetMyContextFromRoot(root_context))
-                for g in self.mapping_guards.values()
-            ),
-            default=0.0,
+            self.longest_faults(root_context).values(), default=0.0
         )
         if self.reference_safety is not None:
             ctx = self.reference_safety.GetMyContextFromRoot(root_context)

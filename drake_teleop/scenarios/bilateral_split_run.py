@@ -32,13 +32,6 @@ class RemoteSideError(RuntimeError):
     """The remote half's worker failed (its message is the worker's one-line error)."""
 
 
-def _guard_faults(handles, ctx) -> dict:
-    return {
-        side: g.longest_fault_s(g.GetMyContextFromRoot(ctx))
-        for side, g in handles.link.mapping_guards.items()
-    }
-
-
 def _report(handles, ctx, waited_s: float) -> dict:
     """What the whole diagram's caller reads from the remote half at the end."""
     from drake_teleop.scenarios.bilateral_handles import logs_to_dict
@@ -61,7 +54,7 @@ def _poller(conn):
     return poller
 
 
-def _wait(conn, poller, spin_s: float = 0.05) -> float:
+def _wait(poller, spin_s: float = 0.05) -> float:
     """Waits for a message, polling for ``spin_s`` before it sleeps: on a virtual machine
     a sleeping process wakes milliseconds late, which at 100 exchanges per simulated
     second costs more than the two cores gain (BENCHMARKS.md). A longer wait (the other
@@ -70,7 +63,7 @@ def _wait(conn, poller, spin_s: float = 0.05) -> float:
     t_end = t0 + spin_s
     while not poller.poll(0):  # (a closed pipe reports too: recv then raises)
         if time.perf_counter() > t_end:
-            conn.poll(None)
+            poller.poll()
             break
     return time.perf_counter() - t0
 
@@ -89,7 +82,7 @@ def _worker(build, conn) -> None:
         waited = 0.0  # for the local half's commands while advancing
         poller = _poller(conn)
         while True:
-            w = _wait(conn, poller)
+            w = _wait(poller)
             cmd, *args = conn.recv()
             if cmd == "advance":
                 waited += w
@@ -103,7 +96,8 @@ def _worker(build, conn) -> None:
                 if values is not None:
                     fix_cut_inputs(diagram, cuts, ctx, values)
                 sim.AdvanceTo(t)
-                conn.send(("ok", (cut_values(diagram, cuts, ctx), _guard_faults(handles, ctx))))
+                faults = handles.link.longest_faults(ctx)
+                conn.send(("ok", (cut_values(diagram, cuts, ctx), faults)))
             elif cmd == "report":
                 conn.send(("ok", _report(handles, ctx, waited)))
             else:  # "close"
@@ -182,7 +176,7 @@ class ParallelSides:
 
     def _recv(self, waits: bool = False):
         try:
-            w = _wait(self._conn, self._poller)
+            w = _wait(self._poller)
             if waits:
                 self.wait_s += w
             status, value = self._conn.recv()

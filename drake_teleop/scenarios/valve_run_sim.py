@@ -210,11 +210,7 @@ def _link_failure(handles, ctx, remote_faults=None) -> str | None:
     ``remote_faults``: the remote half's guards' longest faults by side (a split run).
     """
     limit = handles.config.safety.mapping_fault_limit_s
-    faults = {
-        side: guard.longest_fault_s(guard.GetMyContextFromRoot(ctx))
-        for side, guard in handles.link.mapping_guards.items()
-    }
-    faults.update(remote_faults or {})
+    faults = {**handles.link.longest_faults(ctx), **(remote_faults or {})}
     for side in ("remote", "local"):  # the whole diagram's order of its guards
         longest = faults.get(side, 0.0)
         if longest > limit + 1e-9:

@@ -88,18 +88,21 @@ class ValveFriction(LeafSystem):
     def torque(self, omega):
         """The friction torques (N m) at angular rates ``omega`` (rad/s; one per valve, or
         a scalar for a single valve)."""
-        tau = -self._tau_c * np.tanh(omega / self._omega_s) - self._b_v * omega
-        return float(tau[0]) if np.ndim(omega) == 0 and self._n == 1 else tau
+        omega = np.asarray(omega, dtype=float)
+        tau = np.empty(np.broadcast_shapes(omega.shape, self._tau_c.shape))
+        self._torque_into(omega, tau)
+        return float(tau[0]) if omega.ndim == 0 and self._n == 1 else tau
 
-    def _calc_actuation(self, context, output) -> None:
-        # torque()'s arithmetic, operation for operation, written into the output
-        # (this runs at 1 kHz per side).
-        omega = self._state_in.Eval(context)[1::2]
-        tau = output.get_mutable_value()
+    def _torque_into(self, omega, tau) -> None:
+        """``tau = -tau_c tanh(omega / omega_s) - b_v omega``, written into ``tau`` (the
+        output vector itself at 1 kHz: no temporaries beyond one)."""
         np.divide(omega, self._omega_s, out=tau)
         np.tanh(tau, out=tau)
         np.multiply(-self._tau_c, tau, out=tau)
         tau -= self._b_v * omega
+
+    def _calc_actuation(self, context, output) -> None:
+        self._torque_into(self._state_in.Eval(context)[1::2], output.get_mutable_value())
 
     def _calc_angle(self, context, output) -> None:
         output.SetFromVector(self._state_in.Eval(context)[0::2])
