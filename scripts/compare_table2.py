@@ -13,7 +13,7 @@ import json
 import sys
 from pathlib import Path
 
-from drake_teleop.scenarios.sweep_results import compare_summaries
+from drake_teleop.sweep.results import compare_summaries
 
 
 def main(argv=None) -> int:

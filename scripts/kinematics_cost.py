@@ -99,9 +99,11 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     if not args.seconds > 0:
         ap.error(f"--seconds must be > 0, got {args.seconds}")
-    from drake_teleop.scenarios import valve_mappings, valve_scene, valve_trials
-    from drake_teleop.scenarios.valve_run import run_trial
-    from drake_teleop.systems import impedance
+    from drake_teleop.control import impedance
+    from drake_teleop.tasks.valve import fits as valve_mappings
+    from drake_teleop.tasks.valve import scene as valve_scene
+    from drake_teleop.tasks.valve import trials as valve_trials
+    from drake_teleop.tasks.valve.trial import run_trial
 
     scene = valve_scene.load_scene("default")
     trial = valve_trials.sample_trials(1, 0)[0]

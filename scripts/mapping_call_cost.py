@@ -38,7 +38,9 @@ def main(argv=None) -> None:
     bad = sorted(set(args.methods) - {"iterative", "nn", "direct"})
     if bad:
         ap.error(f"unknown method {bad[0]!r} (iterative, nn, direct)")
-    from drake_teleop.scenarios import valve_mappings, valve_scene, valve_trials
+    from drake_teleop.tasks.valve import fits as valve_mappings
+    from drake_teleop.tasks.valve import scene as valve_scene
+    from drake_teleop.tasks.valve import trials as valve_trials
 
     scene = valve_scene.load_scene("default")
     trial = valve_trials.sample_trials(1, 0)[0]

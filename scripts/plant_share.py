@@ -35,8 +35,11 @@ def main(argv=None) -> None:
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import PortDataType
 
-    from drake_teleop.scenarios import bilateral, valve_mappings, valve_scene, valve_trials
-    from drake_teleop.scenarios.valve_run import run_trial
+    from drake_teleop.tasks.valve import fits as valve_mappings
+    from drake_teleop.tasks.valve import scene as valve_scene
+    from drake_teleop.tasks.valve import trials as valve_trials
+    from drake_teleop.tasks.valve.trial import run_trial
+    from drake_teleop.teleop import bilateral
 
     captured = {}
     make = bilateral.MakeBilateralTeleopDiagram

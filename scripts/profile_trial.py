@@ -20,8 +20,10 @@ def main(argv=None) -> None:
     ap.add_argument("method", choices=["iterative", "nn", "direct"])
     ap.add_argument("seconds", type=float)
     args = ap.parse_args(argv)
-    from drake_teleop.scenarios import valve_mappings, valve_scene, valve_trials
-    from drake_teleop.scenarios.valve_run import run_trial
+    from drake_teleop.tasks.valve import fits as valve_mappings
+    from drake_teleop.tasks.valve import scene as valve_scene
+    from drake_teleop.tasks.valve import trials as valve_trials
+    from drake_teleop.tasks.valve.trial import run_trial
 
     scene = valve_scene.load_scene("default")
     trial = valve_trials.sample_trials(1, 0)[0]

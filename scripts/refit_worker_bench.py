@@ -11,9 +11,12 @@ import time
 
 import numpy as np
 
-from drake_teleop.scenarios import valve_scene
-from drake_teleop.scenarios.valve_mappings import RefitFunction
-from drake_teleop.systems.refit_worker import RefitJob, RefitProcessPool
+from drake_teleop.refit.refit_worker import (
+    RefitJob,
+    RefitProcessPool,
+)
+from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve.fits import RefitFunction
 
 
 def main(n: int = 20) -> None:

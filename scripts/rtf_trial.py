@@ -28,8 +28,10 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     if args.t_max is not None and not args.t_max > 0:
         ap.error(f"--t-max must be > 0 s, got {args.t_max}")
-    from drake_teleop.scenarios import valve_mappings, valve_scene, valve_trials
-    from drake_teleop.scenarios.valve_run import run_trial
+    from drake_teleop.tasks.valve import fits as valve_mappings
+    from drake_teleop.tasks.valve import scene as valve_scene
+    from drake_teleop.tasks.valve import trials as valve_trials
+    from drake_teleop.tasks.valve.trial import run_trial
 
     scene = valve_scene.load_scene("default")
     trial = valve_trials.sample_trials(1, 0)[0]
@@ -40,7 +42,7 @@ def main(argv=None) -> None:
     def hook(config):
         config.discrete_contact_approximation = args.contact_approximation
 
-    from drake_teleop.scenarios.valve_run_config import ValveRunOptions
+    from drake_teleop.tasks.valve.run_options import ValveRunOptions
 
     options = ValveRunOptions(parallel_sides=args.parallel_sides)
     kw = dict(mapping=mapping, fit_info=info, config_hook=hook, options=options)

@@ -38,7 +38,7 @@ PHASES = ("pregrasp", "approach", "close", "turn", "open", "retreat", "home")
 
 def run(studies: list[str], runs: Path, workers: int) -> int:
     """``drake-teleop sweep studies/<s>.yaml --workers N --out <runs>/<s>`` for each."""
-    from drake_teleop import cli
+    from drake_teleop.cli import main as cli
 
     rc = 0
     for s in studies:
@@ -66,11 +66,15 @@ def fits(out: Path) -> dict:
     """Fit-only ablations on the valve scene (N_s = 1) and the toy scene (N_s = 10)."""
     import math
 
-    from drake_teleop.mappings import FlowMapping, IterativeMapping
-    from drake_teleop.mappings import _iterative_fit_kernels as fit_kern
-    from drake_teleop.mappings import _iterative_kernels as kern
-    from drake_teleop.mappings._iterative_fit import _rho2_interval
-    from drake_teleop.scenarios import toy2d, valve_scene
+    from drake_teleop.mappings import (
+        FlowMapping,
+        IterativeMapping,
+    )
+    from drake_teleop.mappings.iterative import _fit_kernels as fit_kern
+    from drake_teleop.mappings.iterative import _kernels as kern
+    from drake_teleop.mappings.iterative._fit import _rho2_interval
+    from drake_teleop.tasks.toy2d import scene as toy2d
+    from drake_teleop.tasks.valve import scene as valve_scene
 
     scenes = {}
     sc = valve_scene.load_scene("default")

@@ -10,8 +10,12 @@ import json
 import numpy as np
 import pytest
 
-from drake_teleop import cli
-from drake_teleop.mappings import DirectMapping, MappingFileError, load_mapping
+from drake_teleop.cli import main as cli
+from drake_teleop.mappings import (
+    DirectMapping,
+    MappingFileError,
+    load_mapping,
+)
 
 
 def _check(capsys, argv, fragment, never=None):
@@ -168,7 +172,7 @@ def test_bilateral_bad_input(files, capsys, args, fragment):
 
 @pytest.fixture
 def scenes(tmp_path):
-    from drake_teleop.scenarios import valve_scene
+    from drake_teleop.tasks.valve import scene as valve_scene
 
     good = valve_scene.load_scene("default")
     path = tmp_path / "good.yaml"
@@ -200,13 +204,18 @@ def scenes(tmp_path):
     (tmp_path / "notjson.json").write_text("{not json")
     (tmp_path / "toy.json").write_text(
         json.dumps(
-            {"format": "drake_teleop.manifest/1", "command": "toy2d", "options": {}, "config": {}}
+            {
+                "format": "drake_teleop.common.manifest/1",
+                "command": "toy2d",
+                "options": {},
+                "config": {},
+            }
         )
     )
     (tmp_path / "extra_option.json").write_text(
         json.dumps(
             {
-                "format": "drake_teleop.manifest/1",
+                "format": "drake_teleop.common.manifest/1",
                 "command": "valve",
                 "options": {"warp_speed": 9},
                 "config": {"scene_yaml": text, "trials": [{"seed": 1}]},
@@ -216,7 +225,7 @@ def scenes(tmp_path):
     (tmp_path / "no_trials.json").write_text(
         json.dumps(
             {
-                "format": "drake_teleop.manifest/1",
+                "format": "drake_teleop.common.manifest/1",
                 "command": "valve",
                 "options": {},
                 "config": {"scene_yaml": text},
@@ -371,7 +380,7 @@ def test_the_library_raises_the_same_errors(files):
 
 
 def test_pose_vectors_normalise_near_unit_quaternions_and_reject_others():
-    from drake_teleop.systems.operator_config import pose_vector
+    from drake_teleop.operators.scripted_config import pose_vector
 
     v = pose_vector([0.1, 0.2, 0.3, 1 + 8e-5, 0.0, 0.0, 0.0])
     assert np.linalg.norm(v[3:]) == pytest.approx(1.0, abs=1e-15)

@@ -1,7 +1,7 @@
 """The benchmark command runs end to end and reports what it claims."""
 
-from drake_teleop import cli
-from drake_teleop.commands import bench
+from drake_teleop.cli import bench
+from drake_teleop.cli import main as cli
 
 
 def test_bench_prints_table_and_paper_figures(capsys):

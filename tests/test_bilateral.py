@@ -5,19 +5,28 @@ import pytest
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.math import RigidTransform
 
-from drake_teleop.mappings import DirectMapping, FlowMapping, IterativeMapping, Poses
+from drake_teleop.common.pose_config import PoseConfig
+from drake_teleop.mappings import (
+    DirectMapping,
+    FlowMapping,
+    IterativeMapping,
+    Poses,
+)
 from drake_teleop.mappings import quaternion as quat
-from drake_teleop.pose_config import PoseConfig
+from drake_teleop.operators.scripted_config import Waypoint
 from drake_teleop.robots.panda import PANDA_TAU_MAX
-from drake_teleop.scenarios.bilateral import MakeBilateralTeleopDiagram, ee_pose, logs_to_dict
-from drake_teleop.scenarios.bilateral_config import (
+from drake_teleop.teleop.bilateral import (
+    MakeBilateralTeleopDiagram,
+    ee_pose,
+    logs_to_dict,
+)
+from drake_teleop.teleop.bilateral_config import (
     BilateralTeleopConfig,
     BoxConfig,
     SideConfig,
     ValveConfig,
 )
-from drake_teleop.scenarios.bilateral_demo import demo_script
-from drake_teleop.systems import Waypoint
+from drake_teleop.teleop.demo import demo_script
 
 IDENTITY = DirectMapping.identity(3)
 
@@ -187,7 +196,7 @@ def test_config_yaml_round_trip_and_validation():
 
 
 def test_valves_and_extensions_are_added_and_logged():
-    from drake_teleop.scenarios.bilateral import SceneExtension
+    from drake_teleop.teleop.bilateral import SceneExtension
 
     calls = []
 

@@ -11,8 +11,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, ZeroOrderHold
 
-from drake_teleop.systems.channel import CommunicationChannel
-from drake_teleop.systems.feedback import DelayAwareFeedback
+from drake_teleop.link.channel import CommunicationChannel
+from drake_teleop.link.feedback import DelayAwareFeedback
 
 T = 0.01
 
@@ -169,8 +169,8 @@ def test_bad_parameters_fail_at_construction():
 
 
 def test_auto_feedback_law_numbers():
-    from drake_teleop.scenarios.link_config import FeedbackConfig
-    from drake_teleop.systems.feedback import coupling_scale
+    from drake_teleop.link.feedback import coupling_scale
+    from drake_teleop.link.link_config import FeedbackConfig
 
     t0 = FeedbackConfig().round_trip_threshold_s
     assert t0 == pytest.approx(2 * 2.0 / 60.0)  # 2 K_v / K_p of the local gains
@@ -222,7 +222,7 @@ class _Stepper(LeafSystem):
 def _feedback_run(channel_kw, stale_timeout, ideal_link_period):
     """Reference -> channel -> feedback (auto) -> a 1 kHz reader; the 1 ms log of the
     shaped pose and coupling, and how often the feedback computed them."""
-    from drake_teleop.systems.signals import Splitter
+    from drake_teleop.common.signals import Splitter
 
     b = DiagramBuilder()
     ref = b.AddSystem(_Reference())

@@ -23,7 +23,7 @@ from drake_teleop.mappings import (
     load_mapping,
 )
 from drake_teleop.mappings import quaternion as quat
-from drake_teleop.scenarios.toy2d import toy_poses
+from drake_teleop.tasks.toy2d.scene import toy_poses
 
 
 @dataclass(frozen=True)

@@ -6,10 +6,12 @@ from pydrake.multibody.tree import JacobianWrtVariable
 
 from drake_teleop.robots import load_robot
 from drake_teleop.robots.control_plant import make_control_plant
-from drake_teleop.scenarios import valve_mappings, valve_scene, valve_trials
-from drake_teleop.scenarios.bilateral import MakeBilateralTeleopDiagram
-from drake_teleop.scenarios.bilateral_world import initial_finger
-from drake_teleop.scenarios.valve_run import make_config
+from drake_teleop.tasks.valve import fits as valve_mappings
+from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.trial import make_config
+from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
+from drake_teleop.world.world import initial_finger
 
 
 def _terms(plant, context, arm, frame, x):

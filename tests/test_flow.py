@@ -10,10 +10,18 @@ import pytest
 import torch
 from test_contract import fit_errors
 
-from drake_teleop.mappings import FlowMapping, MappingFileError, MappingInputError, load_mapping
+from drake_teleop.mappings import (
+    FlowMapping,
+    MappingFileError,
+    MappingInputError,
+    load_mapping,
+)
 from drake_teleop.mappings import quaternion as quat
-from drake_teleop.mappings._flow_torch import torch_forward, torch_rotvec
-from drake_teleop.scenarios.toy2d import toy_poses
+from drake_teleop.mappings.flow._torch import (
+    torch_forward,
+    torch_rotvec,
+)
+from drake_teleop.tasks.toy2d.scene import toy_poses
 
 # The toy fit asks for the paper's K = 4 coupling layers explicitly, so the report's count
 # is checked against what was asked for, not against a default copied from the code.

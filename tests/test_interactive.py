@@ -14,9 +14,12 @@ import time
 import numpy as np
 import pytest
 
-from drake_teleop import interactive_page as page
-from drake_teleop.interactive_bench import wait_sim_time
-from drake_teleop.scenarios.interactive_logs import reference_response, sim_time_of
+from drake_teleop.interactive import page
+from drake_teleop.interactive.bench import wait_sim_time
+from drake_teleop.interactive.logs import (
+    reference_response,
+    sim_time_of,
+)
 
 X_SLIDER, GRIPPER_SLIDER, TIME_READOUT = "hand x (m)", "gripper width (m)", "sim time (s)"
 
@@ -169,9 +172,9 @@ def test_the_remote_world_stands_beside_the_local_one_after_initialization():
     from pydrake.geometry import Meshcat
 
     from drake_teleop.mappings import DirectMapping
-    from drake_teleop.scenarios.bilateral import MakeBilateralTeleopDiagram
-    from drake_teleop.scenarios.bilateral_config import BilateralTeleopConfig
-    from drake_teleop.scenarios.meshcat_view import camera_framing
+    from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
+    from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
+    from drake_teleop.teleop.meshcat_view import camera_framing
 
     meshcat = Meshcat(0)
     config = BilateralTeleopConfig(meshcat_offset=[0.0, 1.7, 0.0])
@@ -231,9 +234,9 @@ def test_the_operator_reads_the_page_controls_into_its_state():
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.systems.analysis import Simulator
 
+    from drake_teleop.operators.meshcat_operator import MeshcatOperator
+    from drake_teleop.operators.meshcat_operator_config import MeshcatOperatorConfig
     from drake_teleop.robots.panda import add_panda
-    from drake_teleop.systems.meshcat_operator import MeshcatOperator
-    from drake_teleop.systems.meshcat_operator_config import MeshcatOperatorConfig
 
     plant = MultibodyPlant(1e-3)
     panda = add_panda(plant)

@@ -4,9 +4,12 @@ import numpy as np
 import pytest
 from test_contract import fit_errors, fitted
 
-from drake_teleop.mappings import IterativeMapping, Poses
+from drake_teleop.mappings import (
+    IterativeMapping,
+    Poses,
+)
 from drake_teleop.mappings import quaternion as quat
-from drake_teleop.scenarios.toy2d import toy_poses
+from drake_teleop.tasks.toy2d.scene import toy_poses
 
 
 def two_layer_mapping():
@@ -162,7 +165,7 @@ def test_evaluation_leaves_its_inputs_alone():
 def test_fit_kernels_drop_a_cache_older_than_the_helpers_they_compile_in(tmp_path):
     import os
 
-    from drake_teleop.mappings import _iterative_fit_kernels as fit_kern
+    from drake_teleop.mappings.iterative import _fit_kernels as fit_kern
 
     module, helpers = tmp_path / "_iterative_fit_kernels.py", tmp_path / "_iterative_kernels.py"
     cache = tmp_path / "__pycache__"

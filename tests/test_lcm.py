@@ -18,13 +18,13 @@ from pydrake.systems.lcm import LcmInterfaceSystem, LcmSubscriberSystem
 from drake_teleop.cli import main
 from drake_teleop.hardware.options import RobotInterfaces
 from drake_teleop.mappings import DirectMapping
-from drake_teleop.scenarios.bilateral import (
+from drake_teleop.teleop.bilateral import (
     MakeBilateralTeleopDiagram,
     RobotInterfaceError,
     logs_to_dict,
 )
-from drake_teleop.scenarios.bilateral_config import BilateralTeleopConfig
-from drake_teleop.scenarios.bilateral_demo import demo_script
+from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
+from drake_teleop.teleop.demo import demo_script
 
 DT = 1e-3
 

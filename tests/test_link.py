@@ -7,11 +7,20 @@ import copy
 import numpy as np
 import pytest
 
-from drake_teleop import cli
-from drake_teleop.scenarios import valve_mappings, valve_scene, valve_trials
-from drake_teleop.scenarios.link_config import ChannelConfig, FeedbackConfig, SafetyConfig
-from drake_teleop.scenarios.reliability import OUTAGE, startup_run
-from drake_teleop.scenarios.valve_run import run_trial
+from drake_teleop.cli import main as cli
+from drake_teleop.link.link_config import (
+    ChannelConfig,
+    FeedbackConfig,
+    SafetyConfig,
+)
+from drake_teleop.studies.reliability import (
+    OUTAGE,
+    startup_run,
+)
+from drake_teleop.tasks.valve import fits as valve_mappings
+from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.trial import run_trial
 
 
 @pytest.fixture(scope="module")
@@ -138,7 +147,10 @@ def test_bad_link_options_are_one_line_errors(argv, message, tmp_path, capsys):
 
 
 def test_study_rows_and_report(tmp_path):
-    from drake_teleop.scenarios.reliability import study_rows, write_report
+    from drake_teleop.studies.reliability import (
+        study_rows,
+        write_report,
+    )
 
     full, quick = study_rows(quick=False), study_rows(quick=True)
     delays = {(r["feedback"].mode, r["delay_ms"]) for r in full if r["group"] == "delay"}

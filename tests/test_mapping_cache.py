@@ -11,10 +11,12 @@ import warnings
 
 import pytest
 
-from drake_teleop import cli
-from drake_teleop.mappings import flow, load_mapping
-from drake_teleop.scenarios import valve_mappings as vm
-from drake_teleop.scenarios import valve_scene, valve_trials
+from drake_teleop.cli import main as cli
+from drake_teleop.mappings import load_mapping
+from drake_teleop.mappings.flow import mapping as flow
+from drake_teleop.tasks.valve import fits as vm
+from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve import trials as valve_trials
 
 SCENE = valve_scene.load_scene("default")
 #: The scene of ``drake-teleop valve --trials 1``'s trial (seed 0), whose mapping it caches.
@@ -145,7 +147,7 @@ def test_an_entry_of_the_older_cache_layout_is_stale(trained, tmp_path):
 _RACE = """
 import sys, time, warnings
 from pathlib import Path
-from drake_teleop.scenarios import valve_mappings as vm, valve_scene
+from drake_teleop.tasks.valve import fits as vm, scene as valve_scene
 from drake_teleop.mappings import load_mapping
 cache, go = Path(sys.argv[1]), Path(sys.argv[2])
 scene = valve_scene.load_scene("default")
@@ -227,7 +229,14 @@ def test_two_valve_runs_started_together_share_one_cache(tmp_path):
     args = ["valve", "--method", "nn", "--trials", "1", "--valves", "1", "--no-plots"]
     procs = [
         subprocess.Popen(
-            [sys.executable, "-m", "drake_teleop.cli", *args, "--out", str(tmp_path / f"run{i}")],
+            [
+                sys.executable,
+                "-m",
+                "drake_teleop.cli.main",
+                *args,
+                "--out",
+                str(tmp_path / f"run{i}"),
+            ],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,

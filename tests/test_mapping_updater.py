@@ -7,13 +7,17 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
-from drake_teleop.mappings import FlowMapping, IterativeMapping, Poses
+from drake_teleop.mappings import (
+    FlowMapping,
+    IterativeMapping,
+    Poses,
+)
 from drake_teleop.mappings import quaternion as quat
 from drake_teleop.mappings.blend import BlendedMapping
-from drake_teleop.scenarios import valve_scene
-from drake_teleop.systems import PoseMappingSystem
-from drake_teleop.systems.mapping_updater import MappingUpdater
-from drake_teleop.systems.mapping_updater_config import MappingUpdaterConfig
+from drake_teleop.refit.mapping_updater import MappingUpdater
+from drake_teleop.refit.mapping_updater_config import MappingUpdaterConfig
+from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.teleop.mapping_system import PoseMappingSystem
 
 
 def _moved(poses: Poses, k: int, dp, angle_deg: float) -> Poses:
@@ -230,7 +234,7 @@ def test_a_fit_superseded_by_newer_estimates_is_cancelled(scene_poses):
 def test_process_worker_gives_the_thread_workers_result(scene_poses):
     """With a configured latency the swap is deterministic: a fit in a worker process
     gives the same reference, sample for sample, as one in a thread."""
-    from drake_teleop.scenarios.valve_mappings import RefitFunction
+    from drake_teleop.tasks.valve.fits import RefitFunction
 
     fit = RefitFunction("iterative")
     runs = {}
@@ -278,8 +282,12 @@ def test_process_worker_stops_a_cancelled_fit_and_ends_with_its_parent(scene_pos
     import sys
     import time
 
-    from drake_teleop.scenarios.valve_mappings import RefitFunction
-    from drake_teleop.systems.refit_worker import RefitCancelled, RefitJob, RefitProcessPool
+    from drake_teleop.refit.refit_worker import (
+        RefitCancelled,
+        RefitJob,
+        RefitProcessPool,
+    )
+    from drake_teleop.tasks.valve.fits import RefitFunction
 
     local, remote, moved = scene_poses
     pool = RefitProcessPool()
@@ -320,7 +328,7 @@ def test_process_worker_stops_a_cancelled_fit_and_ends_with_its_parent(scene_pos
     assert not _alive(pid)
     # A parent that dies without shutting its pool down takes the worker with it.
     code = (
-        "import os, sys; from drake_teleop.systems.refit_worker import RefitProcessPool; "
+        "import os, sys; from drake_teleop.refit.refit_worker import RefitProcessPool; "
         "p = RefitProcessPool(); p.start(); print(p.pid, flush=True); os._exit(0)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -1,4 +1,4 @@
-"""Tests of our Panda and valve models (drake_teleop.models, drake_teleop.systems.valve)."""
+"""Tests of our Panda and valve models (common.models, world.valve_friction)."""
 
 from __future__ import annotations
 
@@ -29,8 +29,8 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, TrajectorySo
 from pydrake.trajectories import PiecewisePolynomial
 from scipy.optimize import brentq
 
-from drake_teleop import models
-from drake_teleop.models import (
+from drake_teleop.common import models
+from drake_teleop.common.models import (
     VALVE_SDF_URL,
     ValveParams,
     add_model_package,
@@ -51,7 +51,10 @@ from drake_teleop.robots.panda import (
     X_HAND_TCP,
     add_panda,
 )
-from drake_teleop.systems.valve import ValveFriction, add_valve_friction
+from drake_teleop.world.valve_friction import (
+    ValveFriction,
+    add_valve_friction,
+)
 
 # Franka's modified Denavit-Hartenberg table (Craig convention), rows (a, d, alpha) for
 # joints 1..7 and the flange; frame i = frame i-1 * RotX(alpha) TransX(a) RotZ(q) TransZ(d).

@@ -7,11 +7,19 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
+from drake_teleop.common.pose_config import PoseConfig
 from drake_teleop.mappings import DirectMapping
-from drake_teleop.pose_config import PoseConfig
-from drake_teleop.scenarios import valve_run, valve_scene, valve_trials
-from drake_teleop.scenarios.moving_box import box_transform, path_state
-from drake_teleop.scenarios.valve_scene import SceneError, SceneEventConfig
+from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve import trial as valve_run
+from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.scene import (
+    SceneError,
+    SceneEventConfig,
+)
+from drake_teleop.world.moving_box import (
+    box_transform,
+    path_state,
+)
 
 
 def _event(**kw):
@@ -67,7 +75,7 @@ def test_block_path_ends_where_the_event_says():
 
 
 def test_the_plant_moves_the_block_and_its_valves_along_the_path():
-    from drake_teleop.scenarios.bilateral import MakeBilateralTeleopDiagram
+    from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
 
     scene = valve_scene.load_scene("default")
     scene.events = [_event()]
@@ -149,7 +157,7 @@ def test_operator_waits_at_the_pregrasp_until_the_swap_is_over():
 
 
 def test_operator_aims_at_the_valves_where_they_are_when_it_gets_there():
-    from drake_teleop.scenarios import valve_script
+    from drake_teleop.tasks.valve import script as valve_script
 
     scene = valve_scene.load_scene("moving")  # the remote block moves after valve 1
     goals = valve_script.task_script(valve_script.operator_targets("direct", scene), scene)
@@ -171,7 +179,7 @@ def test_swap_steps_of_a_hand_held_still():
     step per tick is D times the smoothstep's peak slope (1.5 / window) times the tick,
     and it ends at |D|."""
     from drake_teleop.mappings import IterativeMapping
-    from drake_teleop.scenarios.online_refit import swap_steps
+    from drake_teleop.refit.online_refit import swap_steps
 
     local, remote = valve_scene.grasp_poses(valve_scene.load_scene("moving"))
     moved = valve_scene.transforms_to_poses(

@@ -8,8 +8,8 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Tr
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_teleop.mappings import quaternion as quat
-from drake_teleop.systems.pose_estimator import ObjectPoseEstimator
-from drake_teleop.systems.pose_estimator_config import ObjectPoseEstimatorConfig
+from drake_teleop.refit.pose_estimator import ObjectPoseEstimator
+from drake_teleop.refit.pose_estimator_config import ObjectPoseEstimatorConfig
 
 POSE = np.array([0.5, 0.1, 0.3, 1.0, 0.0, 0.0, 0.0])
 

@@ -17,7 +17,10 @@ from drake_teleop.mappings import (
     load_mapping,
 )
 from drake_teleop.mappings import quaternion as quat
-from drake_teleop.mappings.base import FILE_FORMAT, FILE_VERSION
+from drake_teleop.mappings.base import (
+    FILE_FORMAT,
+    FILE_VERSION,
+)
 
 
 def scene(n=4, dim=2, seed=0):

@@ -36,7 +36,12 @@ from hypothesis.extra.numpy import arrays
 from test_contract import fit_errors
 
 import drake_teleop
-from drake_teleop.mappings import DirectMapping, FlowMapping, IterativeMapping, Poses
+from drake_teleop.mappings import (
+    DirectMapping,
+    FlowMapping,
+    IterativeMapping,
+    Poses,
+)
 from drake_teleop.mappings import quaternion as quat
 
 for _module in pkgutil.walk_packages(drake_teleop.__path__, "drake_teleop."):

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from drake_teleop.cli import COMMANDS
+from drake_teleop.cli.main import COMMANDS
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -86,8 +86,9 @@ def test_ci_script_fails_when_the_install_or_a_test_fails(tmp_path, fail):
 
 
 def test_the_readme_library_names_import_from_where_it_says():
-    import drake_teleop.scenarios.bilateral as bilateral
     import drake_teleop.systems as systems
+
+    import drake_teleop.teleop.bilateral as bilateral
 
     first = next(line for line in README.splitlines() if line.startswith("from drake_teleop"))
     exec(first, {})  # the README's import line works as written
@@ -108,7 +109,7 @@ def test_the_readme_own_operator_example_drives_both_robots():
     scope: dict = {}
     exec(compile(code, "README.md", "exec"), scope)
     teleop, simulator = scope["teleop"], scope["simulator"]
-    from drake_teleop.scenarios.bilateral import logs_to_dict
+    from drake_teleop.teleop.bilateral import logs_to_dict
 
     logs = logs_to_dict(teleop, simulator.get_context())
     local_z, remote_z = logs["local_ee_pose"][:, 2], logs["remote_ee_pose"][:, 2]

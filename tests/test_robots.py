@@ -12,7 +12,7 @@ from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, Multibody
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_teleop.models import models_dir
+from drake_teleop.common.models import models_dir
 from drake_teleop.robots import (
     RobotConfig,
     RobotError,
@@ -298,7 +298,10 @@ def test_six_joint_arm_has_no_nullspace_term_and_the_models_torque_limits():
     """On arm6 the controller's torque, off its nominal posture and with a pose error, is
     exactly gravity compensation + J^T f (no posture spring, though one is asked for),
     saturated at the effort limits of arm6.urdf."""
-    from drake_teleop.systems import CartesianImpedanceController, ImpedanceGains
+    from drake_teleop.control.impedance import (
+        CartesianImpedanceController,
+        ImpedanceGains,
+    )
 
     plant = MultibodyPlant(1e-3)
     robot = add_robot(plant, load_robot("arm6"))
@@ -324,8 +327,11 @@ def test_six_joint_arm_has_no_nullspace_term_and_the_models_torque_limits():
 
 def test_bilateral_diagram_with_different_robots_and_one_without_a_gripper():
     from drake_teleop.mappings import DirectMapping
-    from drake_teleop.scenarios.bilateral import MakeBilateralTeleopDiagram, logs_to_dict
-    from drake_teleop.scenarios.bilateral_config import BilateralTeleopConfig
+    from drake_teleop.teleop.bilateral import (
+        MakeBilateralTeleopDiagram,
+        logs_to_dict,
+    )
+    from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
 
     config = BilateralTeleopConfig()
     arm6 = load_robot("arm6")
@@ -346,7 +352,7 @@ def test_bilateral_diagram_with_different_robots_and_one_without_a_gripper():
 
 
 def test_robots_command_lists_the_shipped_robots(capsys):
-    from drake_teleop import cli
+    from drake_teleop.cli import main as cli
 
     assert cli.main(["robots"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
@@ -359,7 +365,7 @@ def test_robots_command_lists_the_shipped_robots(capsys):
 
 @pytest.mark.parametrize("command", ["valve", "bilateral"])
 def test_unknown_robot_is_a_one_line_error(tmp_path, capsys, command):
-    from drake_teleop import cli
+    from drake_teleop.cli import main as cli
 
     out = tmp_path / "out"
     assert cli.main([command, "--remote-robot", "ur5", "--out", str(out)]) == 2
@@ -374,7 +380,7 @@ def test_bilateral_command_starts_a_different_remote_robot_at_the_mapped_pose(tm
     Panda's is (an IK start), not at arm6's own home 15 cm away."""
     import json
 
-    from drake_teleop import cli
+    from drake_teleop.cli import main as cli
 
     out = tmp_path / "bil"
     rc = cli.main(
@@ -398,7 +404,7 @@ def test_bilateral_command_starts_a_different_remote_robot_at_the_mapped_pose(tm
 def test_an_lcm_side_must_be_a_panda():
     """The LCM interface speaks Drake's Franka driver messages: another robot there is a
     config error, named before anything is built."""
-    from drake_teleop.scenarios.bilateral_config import BilateralTeleopConfig
+    from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
 
     config = BilateralTeleopConfig()
     config.remote.robot = load_robot("arm6")

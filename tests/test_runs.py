@@ -7,11 +7,15 @@ import numpy as np
 import pytest
 from pydrake.common.yaml import yaml_dump_typed
 
-from drake_teleop import cli, io
-from drake_teleop.manifest import MANIFEST_FORMAT
+from drake_teleop.cli import main as cli
+from drake_teleop.common import io
+from drake_teleop.common.manifest import MANIFEST_FORMAT
 from drake_teleop.mappings import DirectMapping
-from drake_teleop.scenarios import valve_scene
-from drake_teleop.scenarios.valve_trials import TrialParams, sample_trials
+from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve.trials import (
+    TrialParams,
+    sample_trials,
+)
 
 #: Metrics that depend on the machine's speed, not on the simulation.
 _TIMING = ("wall", "real_time", "cpu", "eval_ms", "fit")

@@ -6,7 +6,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import Demultiplexer, ZeroOrderHold
 
-from drake_teleop.systems.signals import Splitter
+from drake_teleop.common.signals import Splitter
 
 
 class _Counting(LeafSystem):

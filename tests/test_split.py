@@ -10,22 +10,29 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, PassThrough
 
-from drake_teleop import cli
-from drake_teleop.scenarios import (
-    bilateral_split,
-    valve_mappings,
-    valve_scene,
-    valve_script,
-    valve_trials,
+from drake_teleop.cli import main as cli
+from drake_teleop.link.channel import CommunicationChannel
+from drake_teleop.link.link_config import (
+    ChannelConfig,
+    SafetyConfig,
 )
-from drake_teleop.scenarios.bilateral import MakeBilateralTeleopDiagram
-from drake_teleop.scenarios.bilateral_split import SplitError, partition
-from drake_teleop.scenarios.bilateral_split_run import ParallelSides, RemoteSideError
-from drake_teleop.scenarios.link_config import ChannelConfig, SafetyConfig
-from drake_teleop.scenarios.valve_run import run_trial
-from drake_teleop.scenarios.valve_run_config import ValveRunOptions
-from drake_teleop.scenarios.valve_setup import make_config
-from drake_teleop.systems.channel import CommunicationChannel
+from drake_teleop.tasks.valve import fits as valve_mappings
+from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve import script as valve_script
+from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.run_options import ValveRunOptions
+from drake_teleop.tasks.valve.trial import run_trial
+from drake_teleop.tasks.valve.trial_setup import make_config
+from drake_teleop.teleop import split as bilateral_split
+from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
+from drake_teleop.teleop.split import (
+    SplitError,
+    partition,
+)
+from drake_teleop.teleop.split_run import (
+    ParallelSides,
+    RemoteSideError,
+)
 
 # Wall and CPU time differ from run to run; so does the time a mapping call takes.
 TIMING = {"wall_time_s", "real_time_factor", "cpu_time_s", "cpu_real_time_factor"}

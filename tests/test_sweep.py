@@ -9,11 +9,18 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from drake_teleop import cli
-from drake_teleop.scenarios import valve_trials
-from drake_teleop.scenarios.sweep import _fit_key, expand
-from drake_teleop.scenarios.sweep_config import SweepSpecError, check_spec, load_sweep_spec
-from drake_teleop.scenarios.sweep_results import compare_summaries
+from drake_teleop.cli import main as cli
+from drake_teleop.sweep.results import compare_summaries
+from drake_teleop.sweep.sweep import (
+    _fit_key,
+    expand,
+)
+from drake_teleop.sweep.sweep_config import (
+    SweepSpecError,
+    check_spec,
+    load_sweep_spec,
+)
+from drake_teleop.tasks.valve import trials as valve_trials
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -142,9 +149,9 @@ def test_every_shipped_study_loads_and_each_grid_point_is_a_different_run(path):
     options (no trial runs), its name is its file's, its header's command runs it, and no
     two grid points of a method reach ``run_experiment`` with the same options (an axis
     that an option change left without effect would)."""
-    from drake_teleop.commands import valve as valve_command
-    from drake_teleop.scenarios.sweep import _argv
-    from drake_teleop.scenarios.sweep_config import valve_parser
+    from drake_teleop.cli import valve as valve_command
+    from drake_teleop.sweep.sweep import _argv
+    from drake_teleop.sweep.sweep_config import valve_parser
 
     spec = load_sweep_spec(path)
     assert spec.name == path.stem
@@ -162,7 +169,7 @@ def test_every_shipped_study_loads_and_each_grid_point_is_a_different_run(path):
 
 
 def test_phase_forces_are_mean_and_std_across_trials():
-    from drake_teleop.scenarios.sweep_results import phase_forces
+    from drake_teleop.sweep.results import phase_forces
 
     got = phase_forces(
         [
@@ -196,8 +203,8 @@ def test_compare_summaries_finds_what_differs_and_skips_the_clock():
 
 @pytest.mark.slow
 def test_sweep_on_two_workers_records_resumes_and_equals_valve(tmp_path, capsys):
-    from drake_teleop.scenarios.valve_experiment import run_experiment
-    from drake_teleop.scenarios.valve_scene import load_scene
+    from drake_teleop.tasks.valve.experiment import run_experiment
+    from drake_teleop.tasks.valve.scene import load_scene
 
     spec = tmp_path / "small.yaml"
     spec.write_text(
@@ -305,8 +312,12 @@ _SAMPLE_VALUES = {
 
 
 def test_every_sweepable_valve_option_reaches_the_trial():
-    from drake_teleop.commands import valve as valve_command
-    from drake_teleop.scenarios.sweep_config import option_argv, valve_options, valve_parser
+    from drake_teleop.cli import valve as valve_command
+    from drake_teleop.sweep.sweep_config import (
+        option_argv,
+        valve_options,
+        valve_parser,
+    )
 
     options = valve_options()
     assert set(options) == set(_SAMPLE_VALUES), "list a sample value for each valve option"

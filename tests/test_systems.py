@@ -9,15 +9,18 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_teleop.mappings import DirectMapping, Poses
+from drake_teleop.control.gripper import GripperController
+from drake_teleop.mappings import (
+    DirectMapping,
+    Poses,
+)
 from drake_teleop.mappings import quaternion as quat
-from drake_teleop.systems import (
-    GripperController,
+from drake_teleop.operators.scripted import ScriptedOperator
+from drake_teleop.operators.scripted_config import (
     OperatorParams,
-    PoseMappingSystem,
-    ScriptedOperator,
     Waypoint,
 )
+from drake_teleop.teleop.mapping_system import PoseMappingSystem
 
 RNG = np.random.default_rng(7)
 # Local points the iterative mapping is fitted on; test inputs lie near them, where the
@@ -379,8 +382,14 @@ def test_impedance_controller_reaches_fixed_pose_within_limits():
     from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
     from pydrake.systems.primitives import LogVectorOutput
 
-    from drake_teleop.robots.panda import PANDA_TAU_MAX, add_panda
-    from drake_teleop.systems import CartesianImpedanceController, ImpedanceGains
+    from drake_teleop.control.impedance import (
+        CartesianImpedanceController,
+        ImpedanceGains,
+    )
+    from drake_teleop.robots.panda import (
+        PANDA_TAU_MAX,
+        add_panda,
+    )
 
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlant(
@@ -439,8 +448,11 @@ def test_impedance_controller_law_on_fixed_state():
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.multibody.tree import JacobianWrtVariable
 
+    from drake_teleop.control.impedance import (
+        CartesianImpedanceController,
+        ImpedanceGains,
+    )
     from drake_teleop.robots.panda import add_panda
-    from drake_teleop.systems import CartesianImpedanceController, ImpedanceGains
 
     plant = MultibodyPlant(1e-3)
     panda = add_panda(plant)
@@ -490,8 +502,14 @@ def test_impedance_controller_velocity_terms_and_saturation():
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.multibody.tree import JacobianWrtVariable
 
-    from drake_teleop.robots.panda import PANDA_TAU_MAX, add_panda
-    from drake_teleop.systems import CartesianImpedanceController, ImpedanceGains
+    from drake_teleop.control.impedance import (
+        CartesianImpedanceController,
+        ImpedanceGains,
+    )
+    from drake_teleop.robots.panda import (
+        PANDA_TAU_MAX,
+        add_panda,
+    )
 
     plant = MultibodyPlant(1e-3)
     panda = add_panda(plant)
@@ -542,8 +560,8 @@ def test_impedance_nullspace_posture_term_stays_in_the_null_space():
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.multibody.tree import JacobianWrtVariable
 
+    from drake_teleop.control.impedance import CartesianImpedanceController
     from drake_teleop.robots.panda import add_panda
-    from drake_teleop.systems import CartesianImpedanceController
 
     plant = MultibodyPlant(1e-3)
     panda = add_panda(plant)

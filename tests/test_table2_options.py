@@ -7,17 +7,20 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
-from drake_teleop import cli
+from drake_teleop.cli import main as cli
+from drake_teleop.link.reference_hold import LatentReferenceHold
 from drake_teleop.mappings import DirectMapping
-from drake_teleop.scenarios.bilateral import MakeBilateralTeleopDiagram, logs_to_dict
-from drake_teleop.scenarios.bilateral_config import BilateralTeleopConfig
-from drake_teleop.scenarios.bilateral_demo import demo_script
-from drake_teleop.scenarios.valve_run_config import (
+from drake_teleop.tasks.valve.run_options import (
     ValveRunOptions,
     check_reference_rate,
     parse_eval_latency,
 )
-from drake_teleop.systems.reference_hold import LatentReferenceHold
+from drake_teleop.teleop.bilateral import (
+    MakeBilateralTeleopDiagram,
+    logs_to_dict,
+)
+from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
+from drake_teleop.teleop.demo import demo_script
 
 
 class _Ramp(LeafSystem):
@@ -168,8 +171,8 @@ def test_bilateral_bad_option_values_are_one_line_errors(tmp_path, capsys, args)
 
 
 def test_controller_options_reach_the_run_options():
-    from drake_teleop.commands import valve as valve_command
-    from drake_teleop.scenarios.sweep_config import valve_parser
+    from drake_teleop.cli import valve as valve_command
+    from drake_teleop.sweep.sweep_config import valve_parser
 
     parser = valve_parser()
     default = valve_command.experiment_options(parser.parse_args([]))["options"]
@@ -180,12 +183,14 @@ def test_controller_options_reach_the_run_options():
 
 
 def test_contact_approximation_reaches_both_plants():
-    from drake_teleop.commands import valve as valve_command
-    from drake_teleop.scenarios import valve_mappings, valve_scene, valve_trials
-    from drake_teleop.scenarios.bilateral import MakeBilateralTeleopDiagram
-    from drake_teleop.scenarios.sweep_config import valve_parser
-    from drake_teleop.scenarios.valve_run import make_config
-    from drake_teleop.scenarios.valve_run_config import CONTACT_APPROXIMATIONS
+    from drake_teleop.cli import valve as valve_command
+    from drake_teleop.sweep.sweep_config import valve_parser
+    from drake_teleop.tasks.valve import fits as valve_mappings
+    from drake_teleop.tasks.valve import scene as valve_scene
+    from drake_teleop.tasks.valve import trials as valve_trials
+    from drake_teleop.tasks.valve.run_options import CONTACT_APPROXIMATIONS
+    from drake_teleop.tasks.valve.trial import make_config
+    from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
 
     parser = valve_parser()
     action = next(a for a in parser._actions if a.dest == "contact_approximation")
@@ -215,8 +220,8 @@ def test_option_parsers():
 
 
 def test_force_by_phase_averages_each_labelled_step():
-    from drake_teleop.scenarios.valve_run import force_by_phase
-    from drake_teleop.scenarios.valve_script import SubGoal
+    from drake_teleop.tasks.valve.script import SubGoal
+    from drake_teleop.tasks.valve.trial import force_by_phase
 
     goals = [SubGoal(None, False, 1, 0.01, 0.1, 1, 0, 0, lab) for lab in ("pregrasp", "turn")]
     goals.append(SubGoal(None, False, 1, 0.01, 0.1, 1, 0, 0, "turn"))
@@ -231,8 +236,9 @@ def test_force_by_phase_averages_each_labelled_step():
 
 @pytest.mark.slow
 def test_camera_operator_completes_a_one_valve_direct_trial():
-    from drake_teleop.scenarios import valve_scene, valve_trials
-    from drake_teleop.scenarios.valve_run import run_trial
+    from drake_teleop.tasks.valve import scene as valve_scene
+    from drake_teleop.tasks.valve import trials as valve_trials
+    from drake_teleop.tasks.valve.trial import run_trial
 
     scene = valve_scene.load_scene("default")
     trial = valve_trials.sample_trials(1, 0)[0]

@@ -6,7 +6,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
 
-from drake_teleop.systems.torque_guard import TorqueGuard
+from drake_teleop.control.torque_guard import TorqueGuard
 
 LO, HI = np.array([-1.0, -2.0, -3.0]), np.array([1.0, 2.0, 3.0])
 TAU_MAX = np.array([10.0, 10.0, 10.0])

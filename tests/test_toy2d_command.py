@@ -10,7 +10,7 @@ from test_contract import rotation_angle
 
 from drake_teleop.cli import main
 from drake_teleop.mappings import load_mapping
-from drake_teleop.scenarios.toy2d import toy_poses
+from drake_teleop.tasks.toy2d.scene import toy_poses
 
 
 def test_toy2d_fast_run_writes_everything_and_refuses_to_overwrite(tmp_path, capsys):

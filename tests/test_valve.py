@@ -10,9 +10,16 @@ import json
 import numpy as np
 import pytest
 
-from drake_teleop import cli
-from drake_teleop.scenarios import valve_mappings, valve_scene, valve_script, valve_trials
-from drake_teleop.scenarios.valve_metrics import SUMMARY_KEYS, summarize, trial_metrics
+from drake_teleop.cli import main as cli
+from drake_teleop.tasks.valve import fits as valve_mappings
+from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve import script as valve_script
+from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.metrics import (
+    SUMMARY_KEYS,
+    summarize,
+    trial_metrics,
+)
 
 #: Bounds the one-valve tasks must stay within (measured: mean ~1.6 N, peak ~7 N).
 FORCE_MEAN_BOUND_N = 3.0
@@ -211,7 +218,10 @@ def test_unconverged_nn_mapping_is_not_cached(tmp_path):
 
 
 def test_make_config_puts_the_block_and_valves_in_the_side_configs():
-    from drake_teleop.scenarios.valve_run import BLOCK_NAME, make_config
+    from drake_teleop.tasks.valve.trial import (
+        BLOCK_NAME,
+        make_config,
+    )
 
     scene = valve_scene.load_scene("default")
     trial = valve_trials.TrialParams(valve_friction_scale=1.2)
@@ -350,7 +360,7 @@ def test_cli_refuses_a_non_empty_out_folder(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_four_valve_task_iterative():
-    from drake_teleop.scenarios.valve_run import run_trial
+    from drake_teleop.tasks.valve.trial import run_trial
 
     scene = valve_scene.load_scene("default")
     trial = valve_trials.sample_trials(2, seed=11)[1]  # a perturbed trial, not the nominal one

@@ -4,10 +4,17 @@ described by three points (issue 11)."""
 import numpy as np
 import pytest
 
-from drake_teleop.mappings import FlowMapping, IterativeMapping, MappingInputError, Poses
+from drake_teleop.mappings import (
+    FlowMapping,
+    IterativeMapping,
+    MappingInputError,
+    Poses,
+)
 from drake_teleop.mappings import quaternion as quat
 from drake_teleop.mappings.poses import check_fit_data
-from drake_teleop.scenarios import valve_scene, valve_script, valve_trials
+from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve import script as valve_script
+from drake_teleop.tasks.valve import trials as valve_trials
 
 #: Three oriented points and one via-point (last) whose "orientation target" is 100 degrees
 #: off: with weight 0 the fits must ignore it, with weight 1 they would have to meet it.
@@ -143,7 +150,7 @@ def test_three_point_valves_fit_data():
 def test_remote_hand_passes_the_remote_via_point(method):
     """One valve, then the via-point, then home: when the local hand passes the local
     via-point, the remote end effector passes the remote one within 1 cm."""
-    from drake_teleop.scenarios.valve_run import run_trial
+    from drake_teleop.tasks.valve.trial import run_trial
 
     scene = valve_scene.load_scene("viapoint")
     _, arrays, _ = run_trial(scene, method, valve_trials.TrialParams(), valves=[0])
@@ -159,7 +166,7 @@ def test_three_point_valves_turn_the_mapped_bar_with_the_valve():
     """The handle ends in the fit make the position map turn the valve's neighbourhood
     like the valve: the mapped bar's direction error along the turn drops (measured 21 ->
     12 degrees mean on the default scene), while the hand's orientation stays fitted."""
-    from drake_teleop.scenarios.valve_features import compare
+    from drake_teleop.studies.valve_features import compare
 
     rows = {r[1]: r[4] for r in compare(valve_scene.load_scene("default"), ["iterative"])}
     one, three = rows["grasp"], rows["axis_and_handle_ends"]

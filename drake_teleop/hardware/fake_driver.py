@@ -28,8 +28,11 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
 from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, MatrixGain
 
-from drake_teleop.hardware.interface_config import FakeDriverConfig, InterfaceConfig
-from drake_teleop.systems import GripperController
+from drake_teleop.control.gripper import GripperController
+from drake_teleop.hardware.interface_config import (
+    FakeDriverConfig,
+    InterfaceConfig,
+)
 
 # Discrete state of FakePandaArmDriver.
 _LAST_UTIME, _LAST_ARRIVAL, _RECEIVED, _REJECTED = range(4)
@@ -231,7 +234,7 @@ def add_fake_panda_driver(
     builder.Connect(sender.get_output_port(), status_pub.get_input_port())
 
     # The hand, as Drake's Franka hand driver: width commands, width status.
-    from drake_teleop.scenarios.bilateral_config import GripperConfig
+    from drake_teleop.teleop.bilateral_config import GripperConfig
 
     gripper = GripperConfig() if gripper is None else gripper
     grip = add(
@@ -297,8 +300,8 @@ def make_fake_driver_diagram(config, side: str, *, lcm_url: str = "", fake=None,
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.lcm import LcmInterfaceSystem
 
-    from drake_teleop.scenarios.bilateral_world import add_world
-    from drake_teleop.systems.valve import add_valve_friction
+    from drake_teleop.world.valve_friction import add_valve_friction
+    from drake_teleop.world.world import add_world
 
     builder = DiagramBuilder()
     plant, scene_graph, panda, valves = add_world(builder, config, side, ())

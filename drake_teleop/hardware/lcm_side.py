@@ -1,5 +1,5 @@
 """Wiring of one side of the bilateral diagram over LCM (used by
-:func:`drake_teleop.scenarios.bilateral.MakeBilateralTeleopDiagram`)."""
+:func:`drake_teleop.teleop.bilateral.MakeBilateralTeleopDiagram`)."""
 
 from dataclasses import dataclass
 

@@ -14,9 +14,13 @@ from drake_teleop.mappings.base import (
     register_mapping,
 )
 from drake_teleop.mappings.direct import DirectMapping
-from drake_teleop.mappings.flow import FlowMapping
-from drake_teleop.mappings.iterative import IterativeMapping
-from drake_teleop.mappings.poses import MappingInputError, Poses, check_fit_data
+from drake_teleop.mappings.flow.mapping import FlowMapping
+from drake_teleop.mappings.iterative.mapping import IterativeMapping
+from drake_teleop.mappings.poses import (
+    MappingInputError,
+    Poses,
+    check_fit_data,
+)
 
 __all__ = [
     "DirectMapping",

@@ -7,8 +7,17 @@ import time
 import numpy as np
 
 from drake_teleop.mappings import quaternion as quat
-from drake_teleop.mappings.base import FitReport, Mapping, mapping_errors, register_mapping
-from drake_teleop.mappings.poses import MappingInputError, Poses, check_fit_data
+from drake_teleop.mappings.base import (
+    FitReport,
+    Mapping,
+    mapping_errors,
+    register_mapping,
+)
+from drake_teleop.mappings.poses import (
+    MappingInputError,
+    Poses,
+    check_fit_data,
+)
 
 
 @register_mapping

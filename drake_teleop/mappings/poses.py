@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_teleop.errors import InputError
+from drake_teleop.common.errors import InputError
 from drake_teleop.mappings import quaternion as quat
 
 #: Quaternions whose norm is within this of 1 are normalised; farther ones are rejected.

@@ -13,7 +13,10 @@ from drake_teleop.robots.robot_config import (
     load_robot,
     robot_names,
 )
-from drake_teleop.robots.robot_functions import RobotHandles, add_robot
+from drake_teleop.robots.robot_functions import (
+    RobotHandles,
+    add_robot,
+)
 from drake_teleop.robots.robot_kinematics import (
     arm_reach,
     check_robot,

@@ -2,7 +2,10 @@
 
 from pydrake.multibody.plant import MultibodyPlant
 
-from drake_teleop.robots.robot_functions import RobotHandles, add_robot
+from drake_teleop.robots.robot_functions import (
+    RobotHandles,
+    add_robot,
+)
 
 
 def make_control_plant(side_config, finger_q: float) -> tuple[MultibodyPlant, RobotHandles]:

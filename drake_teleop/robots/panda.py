@@ -19,7 +19,11 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_teleop.robots.robot_config import load_robot
-from drake_teleop.robots.robot_functions import PANDA_HAND_URL, RobotHandles, add_robot
+from drake_teleop.robots.robot_functions import (
+    PANDA_HAND_URL,
+    RobotHandles,
+    add_robot,
+)
 
 #: Our model of the Panda arm (the hand is :data:`PANDA_HAND_URL`).
 PANDA_ARM_URL = "package://drake_teleop_models/panda/panda_arm.urdf"

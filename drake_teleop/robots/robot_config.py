@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_teleop.errors import ConfigError
-from drake_teleop.systems.impedance import ImpedanceGains
+from drake_teleop.common.errors import ConfigError
+from drake_teleop.control.impedance import ImpedanceGains
 
 #: The shipped robot configs live next to this module.
 ROBOT_DIR = Path(__file__).resolve().parent
@@ -187,7 +187,7 @@ def load_robot(name_or_file: str | os.PathLike, *, check: bool = True) -> RobotC
             )
     if not path.is_file():
         raise RobotError(f"no robot file at {path}")
-    from drake_teleop.config_io import load_typed
+    from drake_teleop.common.config_io import load_typed
 
     # Unknown keys and wrong types (Drake's schema check) and a NaN or inf in any field.
     config = load_typed(RobotConfig, path, what="robot config", error=RobotError)

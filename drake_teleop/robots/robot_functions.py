@@ -20,8 +20,14 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, Frame, ModelInstanceIndex
 
-from drake_teleop.models import PACKAGE_NAME, add_model_package
-from drake_teleop.robots.robot_config import RobotConfig, RobotError
+from drake_teleop.common.models import (
+    PACKAGE_NAME,
+    add_model_package,
+)
+from drake_teleop.robots.robot_config import (
+    RobotConfig,
+    RobotError,
+)
 
 #: The Panda hand model, welded to the flange of any arm with ``gripper: panda_hand``.
 PANDA_HAND_URL = f"package://{PACKAGE_NAME}/panda/panda_hand.urdf"

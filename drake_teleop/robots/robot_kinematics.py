@@ -9,8 +9,14 @@ import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 
-from drake_teleop.robots.robot_config import RobotConfig, RobotError
-from drake_teleop.robots.robot_functions import RobotHandles, add_robot
+from drake_teleop.robots.robot_config import (
+    RobotConfig,
+    RobotError,
+)
+from drake_teleop.robots.robot_functions import (
+    RobotHandles,
+    add_robot,
+)
 
 __all__ = [
     "arm_reach",

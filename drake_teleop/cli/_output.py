@@ -1,0 +1,42 @@
+"""Output folders of the commands: fresh by default, never written over unasked."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from drake_teleop.common.errors import InputError
+
+
+def fresh_run_dir(prefix: str, root: Path = Path("runs")) -> Path:
+    """A folder name under ``root`` that does not exist yet: ``<prefix>-<timestamp>[-k]``."""
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    out = root / f"{prefix}-{stamp}"
+    k = 1
+    while out.exists():
+        out = root / f"{prefix}-{stamp}-{k}"
+        k += 1
+    return out
+
+
+def prepare_out_dir(out: Path | None, force: bool, *, command: str) -> Path:
+    """The folder a command writes into, created.
+
+    Args:
+        out: the user's ``--out``, or ``None`` for a fresh folder under ``runs/``.
+        force: allow writing into an existing non-empty folder.
+        command: the subcommand's name, for the folder prefix and the messages.
+
+    Raises:
+        InputError: ``out`` is a file, or a non-empty folder and ``force`` is False.
+    """
+    out = fresh_run_dir(command) if out is None else Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise InputError(
+            f"--out {out} exists and is not empty; choose another "
+            "--out or pass --force to write into it (files of the same names are replaced)"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    return out

@@ -1,0 +1,128 @@
+"""``drake-teleop interactive``: drive the local robot from the browser, paced to real time."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+from pathlib import Path
+
+from drake_teleop.cli._output import prepare_out_dir
+
+HELP = "drive the local robot from the browser (Meshcat sliders, keys, gamepad) in the valve scene"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--method",
+        default="iterative",
+        choices=["iterative", "nn", "direct"],
+        help="the mapping from the local to the remote world (default: iterative)",
+    )
+    parser.add_argument(
+        "--scene", default="default", help="shipped scene name (default, large) or a YAML file"
+    )
+    parser.add_argument(
+        "--port",
+        type=int,
+        default=None,
+        help="Meshcat's port (default: the first free one from 7000; 0: any free port)",
+    )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="stop after this many simulated seconds (default: run until the page's Stop "
+        "button or Ctrl-C)",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="output folder (default: a fresh folder under runs/)"
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="allow writing into an existing non-empty --out folder"
+    )
+    parser.add_argument(
+        "--fps",
+        type=float,
+        default=25.0,
+        help="frames per second the page is sent (default: 25; lower it for a slow machine "
+        "or a remote browser)",
+    )
+    parser.add_argument(
+        "--no-wait",
+        action="store_true",
+        help="start simulating at once instead of when a browser opens the page",
+    )
+    parser.add_argument(
+        "--no-cache", action="store_true", help="train the NN mapping even if a cached one exists"
+    )
+
+
+def _fail(message: str) -> int:
+    print(f"drake-teleop interactive: {message}", file=sys.stderr)
+    return 2
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.duration is not None and not args.duration > 0:
+        return _fail(f"--duration must be a positive number of seconds, got {args.duration}")
+    if not 1 <= args.fps <= 64:
+        return _fail(f"--fps must be in 1..64, got {args.fps}")
+    if args.port is not None and args.port != 0 and not 1024 <= args.port <= 65535:
+        return _fail(f"--port must be 0 or in 1024..65535, got {args.port}")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from drake_teleop.tasks.valve import scene as valve_scene
+
+    try:
+        scene = valve_scene.load_scene(args.scene)
+    except valve_scene.SceneError as e:
+        return _fail(str(e))
+    out = prepare_out_dir(args.out, args.force, command="interactive")
+    from pydrake.common.yaml import yaml_dump_typed
+
+    from drake_teleop.common.manifest import Manifest
+
+    manifest = Manifest(out, "interactive", args)
+    manifest.record(config={"scene_yaml": yaml_dump_typed(scene)})
+
+    from pydrake.geometry import Meshcat
+
+    from drake_teleop.interactive.session import (
+        build_session,
+        run_session,
+    )
+
+    try:
+        meshcat = Meshcat(args.port)
+    except RuntimeError as e:
+        return _fail(f"cannot serve Meshcat on port {args.port}: {e}")
+    print(f"Meshcat: {meshcat.web_url()}", flush=True)
+    print(
+        f"interactive: scene {scene.name!r}, method {args.method!r} -> {out}; fitting and "
+        "building...",
+        flush=True,
+    )
+    session = build_session(scene, args.method, meshcat, use_cache=not args.no_cache, fps=args.fps)
+    # SIGTERM (e.g. from a process manager) ends the session like Ctrl-C: outputs written.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    how = f"for {args.duration:g} simulated s" if args.duration else "until Stop or Ctrl-C"
+    if not args.no_wait:
+        print(f"waiting for a browser to open {meshcat.web_url()} ...", flush=True)
+    summary = run_session(
+        session,
+        out=out,
+        duration=args.duration,
+        wait_for_page=not args.no_wait,
+        on_start=lambda: print(
+            f"simulating at real time {how} (page: {meshcat.web_url()})", flush=True
+        ),
+    )
+    manifest.finish(f"stopped ({summary['stop_reason']})")
+    d = summary["duration"]
+    print(
+        f"stopped ({summary['stop_reason']}) after {d['sim_time_s']:.1f} simulated s "
+        f"({d['real_time_factor']:.2f}x real time)"
+    )
+    print(f"wrote {out / 'summary.json'}, {out / 'logs'}, {out}/replay_{args.method}.html")
+    return 0

@@ -1,0 +1,30 @@
+"""``drake-teleop robots``: the shipped robots, one line each (name, joints, reach)."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "list the shipped robots: name, joint count, reach, gripper"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    del parser  # no options
+
+
+def run(args: argparse.Namespace) -> int:
+    from drake_teleop.robots import (
+        arm_reach,
+        check_robot,
+        load_robot,
+        robot_names,
+    )
+
+    for name in robot_names():
+        config = load_robot(name)
+        robot = check_robot(config)
+        kind = "redundant" if robot.redundant else "non-redundant"
+        print(
+            f"{name:8s} {robot.num_joints} joints ({kind}), reach {arm_reach(config):.3f} m "
+            f"(shoulder to flange), gripper {config.gripper}"
+        )
+    return 0

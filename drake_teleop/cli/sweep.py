@@ -1,0 +1,85 @@
+"""``drake-teleop sweep``: a study of many valve trials on a Dask cluster."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from drake_teleop.cli._options import positive_int
+
+HELP = "run a study (scenes x methods x grid x trials) of valve trials on a Dask cluster"
+
+EPILOG = (
+    "Rerunning with the same --out resumes: finished trials are not run again. "
+    "exit status: 0 every trial ran; 2 bad input (one line names the spec key or option; no "
+    "trial ran); 3 the results hold failed trials (each recorded with its error; "
+    "--retry-failed reruns them)"
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("spec", type=Path, help="the sweep spec (YAML; see studies/*.yaml)")
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=2,
+        help="worker processes of the local Dask cluster (default: 2; ignored with --address)",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a local cluster)",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="results folder (default: runs/sweep-<name>); an existing one of the same spec "
+        "resumes",
+    )
+    parser.add_argument(
+        "--cache-dir",
+        type=Path,
+        default=None,
+        help="NN mapping cache shared by the workers (default: $DRAKE_TELEOP_CACHE or "
+        "~/.cache/drake_teleop/mappings; on a cluster, a path every worker sees)",
+    )
+    parser.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="when resuming, run the trials that failed again (their rows are replaced)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from drake_teleop.common.errors import InputError
+    from drake_teleop.sweep.sweep import run_sweep
+    from drake_teleop.sweep.sweep_config import load_sweep_spec
+
+    # Bad input raises InputError (SweepSpecError, SweepFolderError): one line, exit 2.
+    spec = load_sweep_spec(args.spec)
+    out = args.out if args.out is not None else Path("runs") / f"sweep-{spec.name}"
+    try:
+        stats = run_sweep(
+            spec,
+            out,
+            workers=args.workers,
+            address=args.address,
+            cache_dir=args.cache_dir,
+            retry_failed=args.retry_failed,
+            progress=not args.no_progress,
+        )
+    except OSError as e:
+        if args.address:
+            raise InputError(f"cannot reach the Dask scheduler at {args.address}: {e}") from None
+        raise
+    print(
+        f"sweep {spec.name}: {stats['trials']} trials, {stats['ran']} run, "
+        f"{stats['skipped']} already done, {stats['failed']} failed now, "
+        f"{stats['failed_total']} failed in the results; {stats['wall_s']:.1f} s "
+        f"on {stats['workers']} worker(s) ({stats['startup_s']:.1f} s start-up), engine "
+        f"overhead {stats['overhead_per_trial_s']:.3f} s per trial"
+    )
+    print(f"wrote {out / 'results.parquet'}, {out / 'results.csv'}, {out / 'aggregate.md'}")
+    return 3 if stats["failed_total"] else 0

@@ -1,0 +1,106 @@
+"""Clean stops on Ctrl-C (SIGINT) and SIGTERM.
+
+Inside :func:`graceful_signals` the first signal only sets a flag: simulations read it
+between steps through :func:`simulator_monitor` (Drake's ``Simulator.set_monitor``) and
+stop at once, NN training reads it through :func:`raise_if_requested` (its callback) and
+returns the best mapping so far, and the commands then save what exists and exit with
+status 130. A second signal exits at once (``os._exit(130)``), saving nothing more.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+import threading
+from collections.abc import Iterator
+
+from drake_teleop.common.errors import EXIT_INTERRUPTED
+
+__all__ = [
+    "EXIT_INTERRUPTED",
+    "graceful_signals",
+    "raise_if_requested",
+    "requested",
+    "reset",
+    "simulator_monitor",
+]
+
+_state = {"signal": None}
+
+
+def requested() -> bool:
+    """Whether a stop was requested (a signal arrived inside :func:`graceful_signals`)."""
+    return _state["signal"] is not None
+
+
+def reason() -> str | None:
+    """The name of the signal that requested the stop (``"SIGINT"``), or ``None``."""
+    return _state["signal"]
+
+
+def reset() -> None:
+    """Forget a requested stop (the next command starts afresh)."""
+    _state["signal"] = None
+
+
+def raise_if_requested(*_args) -> None:
+    """Raise ``KeyboardInterrupt`` if a stop was requested (a training callback)."""
+    if requested():
+        raise KeyboardInterrupt(reason())
+
+
+@contextlib.contextmanager
+def graceful_signals(command: str) -> Iterator[None]:
+    """Turn SIGINT/SIGTERM into a stop request for the duration of the block.
+
+    Outside the main thread (where Python cannot install handlers) this does nothing and
+    signals keep their default behaviour.
+
+    Args:
+        command: the command's name, for the one line printed when the signal arrives.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        name = signal.Signals(signum).name
+        if requested():
+            print(f"\ndrake-teleop {command}: second {name}: exiting now", file=sys.stderr)
+            sys.stderr.flush()
+            os._exit(EXIT_INTERRUPTED)
+        _state["signal"] = name
+        print(
+            f"\ndrake-teleop {command}: {name}: stopping, saving what exists "
+            "(send it again to exit at once)",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    reset()
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def simulator_monitor(system):
+    """A ``Simulator.set_monitor`` callback that ends ``AdvanceTo`` once a stop is requested.
+
+    Args:
+        system: the simulated (root) system, named in the termination event.
+    """
+    from pydrake.systems.framework import EventStatus
+
+    ok = EventStatus.Succeeded()  # made once: the monitor runs at every step
+
+    def monitor(context):
+        if _state["signal"] is not None:
+            return EventStatus.ReachedTermination(system, f"stop requested ({reason()})")
+        return ok
+
+    return monitor

@@ -1,0 +1,336 @@
+"""Studies at scale: a sweep's trials on a Dask cluster, results as they finish, resume.
+
+Each trial is one ``run_experiment`` call for one method, grid point and trial index, in a
+folder of its own, run as a task on a Dask worker process (a ``LocalCluster`` of
+``workers`` processes by default, an existing scheduler when given its address). The
+client appends one row per finished trial to ``results.csv`` and ``results.parquet``;
+rerunning into the same folder skips the trials whose rows exist. NN mappings are fitted
+once per scene variant (scene, trial perturbation, fit options) in a task of their own that
+fills the shared mapping cache, and the trials that need them wait on it.
+
+Why Dask (``distributed``) rather than Ray: it is pure Python (small wheels, no daemon),
+its ``LocalCluster`` starts worker processes in seconds, and a cluster is ``dask
+scheduler`` plus ``dask worker ADDRESS`` on each machine; ``as_completed`` gives rows as
+trials finish and task dependencies give the once-per-variant NN fits.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+import traceback
+from pathlib import Path
+
+from drake_teleop.sweep.results import (
+    Results,
+    check_folder,
+    write_aggregate,
+)
+from drake_teleop.sweep.sweep_config import (
+    SweepSpec,
+    option_argv,
+    valve_options,
+)
+
+# ----------------------------------------------------------------------------------------
+# Tasks
+
+
+def _trial_id(task: dict) -> str:
+    key = {k: task[k] for k in ("scene", "method", "point", "trial", "seed", "trials", "valves")}
+    blob = json.dumps(key, sort_keys=True, default=str)
+    return hashlib.sha1(blob.encode()).hexdigest()[:12]
+
+
+def expand(spec: SweepSpec) -> list[dict]:
+    """The sweep's trials, in a stable order: scene, method, grid point, trial index."""
+    tasks = []
+    for scene in spec.scenes:
+        for method in spec.methods:
+            for point in spec.points(method):
+                for k in range(spec.trials):
+                    task = {
+                        "sweep": spec.name,
+                        "scene": scene,
+                        "method": method,
+                        "point": point,
+                        "trial": k,
+                        "seed": spec.seed,
+                        "trials": spec.trials,
+                        "valves": spec.valves,
+                        "fit_options": {
+                            method: {n: point[n] for n in spec.fit_keys.get(method, [])}
+                        },
+                    }
+                    task["trial_id"] = _trial_id(task)
+                    tasks.append(task)
+    return tasks
+
+
+def _argv(task: dict) -> list[str]:
+    argv = ["--method", task["method"]]
+    if task["valves"] is not None:
+        argv += ["--valves", str(task["valves"])]
+    options = valve_options()
+    for key, value in task["point"].items():
+        if key in options:
+            argv += option_argv(key, value, options[key])
+    return argv
+
+
+def _fit_key(task: dict) -> str | None:
+    """Tasks with the same key share one NN fit (scene variant and fit options)."""
+    if task["method"] != "nn":
+        return None
+    key = {k: task[k] for k in ("scene", "trial", "seed", "trials", "fit_options")}
+    return hashlib.sha1(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def fit_task(task: dict, cache_dir: str) -> str:
+    """Fit (or find in the cache) the NN mapping of ``task``'s scene variant."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from drake_teleop.tasks.valve import fits as valve_mappings
+    from drake_teleop.tasks.valve import scene as valve_scene
+    from drake_teleop.tasks.valve import trials as valve_trials
+
+    scene = valve_scene.load_scene(task["scene"])
+    tp = valve_trials.sample_trials(task["trials"], task["seed"])[task["trial"]]
+    valve_mappings.fit_mapping(
+        "nn",
+        valve_trials.perturb_scene(scene, tp),
+        cache_dir=Path(cache_dir),
+        nn_settings=task["fit_options"].get("nn"),
+    )
+    return task["trial_id"]
+
+
+def run_task(task: dict, out: str, cache_dir: str, _fitted=None) -> dict:
+    """Run one trial into ``out/trials/<id>`` and return its row (status ``failed`` with the
+    error's first line if it raised; the traceback is then in the folder)."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    os.environ["DRAKE_TELEOP_CACHE"] = cache_dir
+    started_at = time.time()
+    t0 = time.perf_counter()
+    folder = Path(out) / "trials" / f"{task['method']}-{task['trial']:03d}-{task['trial_id']}"
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "traceback.txt").unlink(missing_ok=True)  # from an earlier failed attempt
+    row = {
+        "sweep": task["sweep"],
+        "trial_id": task["trial_id"],
+        "scene": task["scene"],
+        "method": task["method"],
+        "trial": task["trial"],
+        "seed": None,
+        "status": "ok",
+        "error": "",
+        **{f"grid.{k}": _cell(v) for k, v in task["point"].items()},
+    }
+    try:
+        from drake_teleop.cli import valve as valve_command
+        from drake_teleop.sweep.sweep_config import valve_parser
+        from drake_teleop.tasks.valve import scene as valve_scene
+        from drake_teleop.tasks.valve import trials as valve_trials
+        from drake_teleop.tasks.valve.experiment import run_experiment
+
+        row["seed"] = valve_trials.sample_trials(task["trials"], task["seed"])[task["trial"]].seed
+        args = valve_parser().parse_args(_argv(task))
+        summary = run_experiment(
+            valve_scene.load_scene(task["scene"]),
+            [task["method"]],
+            trials=task["trials"],
+            seed=task["seed"],
+            out=folder,
+            trial_indices=[task["trial"]],
+            fit_options=task["fit_options"],
+            plots=False,
+            progress=False,
+            **valve_command.experiment_options(args),
+        )
+        (record,) = summary["trials"]
+        if record["status"] == "ok":
+            row.update(flatten(summary["trial_metrics"][task["method"]][0]))
+        else:  # the trial raised inside run_experiment (recorded there, traceback saved)
+            row["status"] = "failed"
+            row["error"] = record.get("error") or record["status"]
+    except Exception as e:  # recorded, the sweep goes on
+        row["status"] = "failed"
+        row["error"] = f"{type(e).__name__}: {' '.join(str(e).split()) or '(no message)'}"
+        (folder / "traceback.txt").write_text(traceback.format_exc())
+    row["wall_s"] = time.perf_counter() - t0
+    row["worker"] = _worker_name()
+    row["started_at"] = started_at
+    row["finished_at"] = time.time()
+    return row
+
+
+def _warm_up() -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def _overhead(rows: list[dict], received: dict[str, float]) -> float:
+    """Mean engine time per trial: the idle gap before each trial on its worker (after
+    the worker's first trial) plus the delivery of its row to the client."""
+    by_worker: dict[str, list[dict]] = {}
+    for r in rows:
+        by_worker.setdefault(r["worker"], []).append(r)
+    gaps = []
+    for mine in by_worker.values():
+        mine.sort(key=lambda r: r["started_at"])
+        for prev, cur in zip(mine, mine[1:], strict=False):
+            gaps.append(max(0.0, cur["started_at"] - prev["finished_at"]))
+    delivery = [received[r["trial_id"]] - r["finished_at"] for r in rows]
+    if not rows:
+        return 0.0
+    return (sum(gaps) + sum(delivery)) / len(rows)
+
+
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().name)
+    except ValueError:  # not on a worker (run in-process)
+        return "local"
+
+
+def _cell(v):
+    return json.dumps(v) if isinstance(v, list | dict) else v
+
+
+def flatten(metrics: dict, prefix: str = "") -> dict:
+    """A trial's metrics as flat columns: nested dicts as ``a.b``, lists as ``a.0``, ..."""
+    out = {}
+    for k, v in metrics.items():
+        name = f"{prefix}{k}"
+        if name in ("method",):
+            continue
+        if isinstance(v, dict):
+            out.update(flatten(v, f"{name}."))
+        elif isinstance(v, list | tuple):
+            for i, x in enumerate(v):
+                out[f"{name}.{i}"] = x
+        else:
+            out[name] = v
+    return out
+
+
+# ----------------------------------------------------------------------------------------
+# Running
+
+
+def _client(workers: int, address: str | None):
+    from distributed import Client, LocalCluster
+
+    if address:
+        return Client(address), None
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    # One single-threaded process per worker: the simulations hold the GIL.
+    cluster = LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=40,
+    )
+    return Client(cluster), cluster
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: Path,
+    *,
+    workers: int = 2,
+    address: str | None = None,
+    cache_dir: Path | None = None,
+    retry_failed: bool = False,
+    progress: bool = True,
+) -> dict:
+    """Run (or resume) ``spec`` into ``out``; return what was done.
+
+    A trial whose row exists (``ok`` or ``failed``) is not run again, unless it failed
+    and ``retry_failed`` is set (its row is then replaced).
+
+    Returns:
+        ``{"trials", "ran", "skipped", "failed", "failed_total", "wall_s", "startup_s",
+        "task_wall_s", "overhead_per_trial_s", "workers"}`` (``failed`` of this run,
+        ``failed_total`` in the results): ``startup_s`` is the cluster's start and the
+        workers' imports; the engine overhead per trial is, per trial after a worker's
+        first, the gap between the end of that worker's previous trial and the start of
+        this one, plus the time from the trial's end to its row reaching the client.
+    """
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    from drake_teleop.tasks.valve import fits as valve_mappings
+
+    out = Path(out)
+    check_folder(out, spec)
+    results = Results(out)
+    tasks = expand(spec)
+    if retry_failed:
+        results.drop_failed()
+    done = results.done()
+    todo = [t for t in tasks if t["trial_id"] not in done]
+    cache = str(Path(cache_dir) if cache_dir is not None else valve_mappings.default_cache_dir())
+    stats = {"trials": len(tasks), "ran": 0, "skipped": len(tasks) - len(todo), "failed": 0}
+    t0 = time.perf_counter()
+    task_wall = 0.0
+    if todo:
+        client, cluster = _client(workers, address)
+        n_workers = len(client.scheduler_info()["workers"])
+        received: dict[str, float] = {}
+        ran: list[dict] = []
+        try:
+            # Imports once per worker, before the clock of the trials starts.
+            client.run(_warm_up)
+            startup = time.perf_counter() - t0
+            fits = {}
+            futures = []
+            for task in todo:
+                key = _fit_key(task)
+                dep = None
+                if key is not None and task["point"].get("no_cache") is not True:
+                    if key not in fits:
+                        fits[key] = client.submit(fit_task, task, cache, key=f"fit-{key[:16]}")
+                    dep = fits[key]
+                futures.append(
+                    client.submit(
+                        run_task, task, str(out), cache, dep, key=f"trial-{task['trial_id']}"
+                    )
+                )
+            bar = tqdm(
+                total=len(todo), desc=f"sweep {spec.name}", unit="trial", disable=not progress
+            )
+            for future in as_completed(futures):
+                row = future.result()
+                received[row["trial_id"]] = time.time()
+                ran.append(row)
+                results.add(row)
+                task_wall += row["wall_s"]
+                stats["ran"] += 1
+                stats["failed"] += row["status"] != "ok"
+                bar.set_postfix_str(f"done {stats['ran']}, failed {stats['failed']}")
+                bar.update(1)
+            bar.close()
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    else:
+        n_workers, startup, ran, received = 0, 0.0, [], {}
+    wall = time.perf_counter() - t0
+    stats.update(
+        wall_s=wall,
+        startup_s=startup,
+        task_wall_s=task_wall,
+        workers=n_workers,
+        overhead_per_trial_s=_overhead(ran, received),
+    )
+    stats["failed_total"] = sum(r.get("status") != "ok" for r in results.rows)
+    write_aggregate(out, spec, results)
+    return stats
+
+
+__all__ = ["expand", "fit_task", "run_sweep", "run_task"]

@@ -1,0 +1,1 @@
+"""The tasks the bilateral diagram is run on."""

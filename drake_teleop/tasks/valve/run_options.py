@@ -1,0 +1,131 @@
+"""Options of a valve run that depart from the defaults (issue 14's studies).
+
+Typed dataclasses, loadable with ``pydrake.common.yaml.yaml_load_typed``. The defaults
+reproduce the standard run exactly (the same diagram, the same logs).
+"""
+
+# No `from __future__ import annotations`: yaml_load_typed reads real annotations.
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+from drake_teleop.operators.camera_config import CameraOperatorParams
+
+#: ``--operator`` choices: the scripted operator of the standard run, or one who aims
+#: by what it sees (through a camera for the direct baseline).
+OPERATORS = ("ideal", "camera")
+
+
+def parse_eval_latency(text) -> tuple[float, bool]:
+    """``"none"``, ``"measured"`` or a latency in milliseconds -> ``(latency_s, measured)``.
+
+    Raises:
+        ValueError: anything else (a one-line message naming ``--eval-latency``).
+    """
+    s = str(text).strip().lower()
+    if s == "none":
+        return 0.0, False
+    if s == "measured":
+        return 0.0, True
+    try:
+        ms = float(s)
+    except ValueError:
+        ms = math.nan
+    if not math.isfinite(ms) or ms < 0:
+        raise ValueError(
+            f"--eval-latency must be none, measured or a latency in ms >= 0; got {text!r}"
+        )
+    return ms * 1e-3, False
+
+
+def check_reference_rate(rate_hz: float, time_step: float = 1e-3) -> float:
+    """The reference period ``1 / rate_hz`` (s), which must be a multiple of ``time_step``.
+
+    Raises:
+        ValueError: a non-positive rate, above the 1 kHz control loop, or one whose period
+            is not a whole number of control ticks (a one-line message).
+    """
+    try:
+        rate = float(rate_hz)
+    except (TypeError, ValueError):
+        rate = math.nan
+    if not math.isfinite(rate) or rate <= 0:
+        raise ValueError(f"--reference-rate-hz must be a positive number, got {rate_hz!r}")
+    ticks = 1.0 / (rate * time_step)
+    if ticks < 1 - 1e-9 or abs(ticks - round(ticks)) > 1e-6:
+        raise ValueError(
+            f"--reference-rate-hz {rate_hz:g}: the period must be a whole number of "
+            f"{time_step * 1e3:g} ms control ticks (e.g. 1000, 500, 250, 100, 50)"
+        )
+    return round(ticks) * time_step
+
+
+#: Drake's discrete contact approximations (MultibodyPlantConfig).
+CONTACT_APPROXIMATIONS = ("sap", "tamsi", "lagged", "similar")
+
+
+@dataclass
+class ValveRunOptions:
+    """What a valve run may change from the standard one.
+
+    Attributes:
+        reference_rate_hz: rate of the reference holds (the paper's 100 Hz; 1000
+            evaluates both mappings at every 1 ms control tick).
+        eval_latency: ``"none"`` (evaluation takes no simulated time, the default),
+            ``"measured"`` (each evaluation's wall-clock time) or a latency in ms.
+        local_joint_damping: the local robot's joint damping (Nm s/rad), standing in for
+            the Panda's joint friction; the remote robot keeps its default.
+        local_nullspace_stiffness: the local robot's posture spring (Nm/rad); 0 is off.
+        operator: ``"ideal"`` (the scripted operator who knows the targets) or
+            ``"camera"`` (:class:`~drake_teleop.operators.camera.CameraOperator`).
+        camera: the camera operator's perception and behaviour.
+        contact_approximation: the plants' discrete contact solver (``MultibodyPlantConfig``
+            ``discrete_contact_approximation``): ``"sap"`` (the default, every reported
+            result) or ``"tamsi"``, ``"lagged"``, ``"similar"``. ``tamsi`` is ~30 % faster
+            here (BENCHMARKS.md, real-time factor) and changes the contact forces.
+        parallel_sides: simulate each side in its own process, the two in lockstep at the
+            reference samples (:mod:`~drake_teleop.teleop.split`): the same
+            results in less wall time on two free cores (BENCHMARKS.md). Only with
+            simulated robots, the ideal (scripted) operator, no Meshcat and no moving
+            blocks; the trial's ``cpu_time_s`` is then the local process's.
+    """
+
+    reference_rate_hz: float = 100.0
+    eval_latency: str = "none"
+    local_joint_damping: float = 1.0
+    local_nullspace_stiffness: float = 2.0
+    operator: str = "ideal"
+    camera: CameraOperatorParams = field(default_factory=CameraOperatorParams)
+    contact_approximation: str = "sap"
+    parallel_sides: bool = False
+
+    def validate(self) -> None:
+        """Raises ``ValueError`` naming the first bad option."""
+        check_reference_rate(self.reference_rate_hz)
+        parse_eval_latency(self.eval_latency)
+        for name in ("local_joint_damping", "local_nullspace_stiffness"):
+            v = getattr(self, name)
+            if not math.isfinite(v) or v < 0:
+                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
+        if self.operator not in OPERATORS:
+            raise ValueError(f"--operator must be one of {OPERATORS}, got {self.operator!r}")
+        self.camera.validate()
+        if self.contact_approximation not in CONTACT_APPROXIMATIONS:
+            raise ValueError(
+                f"--contact-approximation must be one of {CONTACT_APPROXIMATIONS}, "
+                f"got {self.contact_approximation!r}"
+            )
+
+    def is_default(self) -> bool:
+        """Whether the results are the standard run's (``parallel_sides`` changes only
+        the wall time)."""
+        return dataclasses.replace(self, parallel_sides=False) == ValveRunOptions()
+
+
+__all__ = [
+    "CONTACT_APPROXIMATIONS",
+    "OPERATORS",
+    "ValveRunOptions",
+    "check_reference_rate",
+    "parse_eval_latency",
+]

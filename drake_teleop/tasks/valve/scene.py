@@ -1,0 +1,113 @@
+"""The valve-turning scene of the paper's Section VII: its schema, YAML I/O, checks and geometry.
+
+Each side (local, remote) has a robot (a Panda by default, any
+:class:`~drake_teleop.robots.RobotConfig`) and a block carrying four valves; the valves stand
+at different poses on the two sides. The mapping is fitted local -> remote on the four
+grasp poses (one per valve, ``N_s = 1``; :func:`grasp_poses`).
+
+This module loads and saves scenes (shipped ones in ``scenes/*.yaml``) and gathers the
+scene's names: the schema is in :mod:`.valve_scene_config`, the checks in
+:mod:`.valve_scene_checks`, the geometry in :mod:`.valve_scene_geometry`; every name in
+``__all__`` is importable from here. Trial sampling is in :mod:`.valve_trials`, the
+mappings and their cache in :mod:`.valve_mappings`, the operator's script in
+:mod:`.valve_script`.
+"""
+
+import os
+from pathlib import Path
+
+from drake_teleop.tasks.valve.scene_checks import (
+    HAND_SWEEP_RADIUS,
+    check_scene,
+)
+from drake_teleop.tasks.valve.scene_config import (
+    FIT_POINTS,
+    SceneError,
+    SceneEventConfig,
+    ValvePoseConfig,
+    ValveSceneConfig,
+    ValveSideConfig,
+    ViaPointConfig,
+)
+from drake_teleop.tasks.valve.scene_geometry import (
+    base_transform,
+    block_transform,
+    cube_grid,
+    fit_poses,
+    grasp_poses,
+    grasp_transforms,
+    handle_end_transforms,
+    moving_box_config,
+    transforms_to_poses,
+    valve_transforms,
+)
+
+__all__ = [
+    "FIT_POINTS",
+    "HAND_SWEEP_RADIUS",
+    "SCENE_DIR",
+    "SceneError",
+    "SceneEventConfig",
+    "ValvePoseConfig",
+    "ValveSceneConfig",
+    "ValveSideConfig",
+    "ViaPointConfig",
+    "base_transform",
+    "block_transform",
+    "check_scene",
+    "cube_grid",
+    "fit_poses",
+    "grasp_poses",
+    "grasp_transforms",
+    "handle_end_transforms",
+    "load_scene",
+    "moving_box_config",
+    "save_scene",
+    "scene_names",
+    "transforms_to_poses",
+    "valve_transforms",
+]
+
+SCENE_DIR = Path(__file__).with_name("scenes")
+
+
+def scene_names() -> list[str]:
+    """Names of the scenes shipped with the package."""
+    return sorted(p.stem for p in SCENE_DIR.glob("*.yaml"))
+
+
+def load_scene(name_or_file: str | os.PathLike = "default") -> ValveSceneConfig:
+    """Load a shipped scene by name or a YAML file by path, and check it.
+
+    Raises:
+        SceneError: unknown name, unreadable file, wrong schema, or a bad scene.
+    """
+    s = str(name_or_file)
+    path = Path(s)
+    if not path.suffix and not path.exists():
+        path = SCENE_DIR / f"{s}.yaml"
+        if not path.is_file():
+            raise SceneError(
+                f"unknown valve scene {s!r}; shipped scenes: {scene_names()} "
+                "(or give a path to a YAML file)"
+            )
+    from drake_teleop.common.config_io import load_typed
+
+    scene = load_typed(ValveSceneConfig, path, what="valve scene", error=SceneError)
+    try:
+        check_scene(scene)
+    except SceneError as e:
+        raise SceneError(f"{path}: {e}") from None
+    return scene
+
+
+def save_scene(scene: ValveSceneConfig, path, *, overwrite: bool = False) -> Path:
+    """Write ``scene`` as YAML (refuses to replace an existing file unless ``overwrite``)."""
+    from pydrake.common.yaml import yaml_dump_typed
+
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
+    from drake_teleop.common.io import write_text_atomic
+
+    return write_text_atomic(path, yaml_dump_typed(scene))
