@@ -1,5 +1,4 @@
-"""The impedance controller's pydrake calls inside a trial and in a hot loop (BENCHMARKS.md,
-issue 13).
+"""The impedance controller's pydrake calls inside a trial and in a hot loop (BENCHMARKS.md).
 
     OMP_NUM_THREADS=1 python scripts/kinematics_cost.py METHOD [--seconds 6]
 

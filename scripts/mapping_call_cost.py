@@ -1,4 +1,4 @@
-"""What one mapping evaluation of the valve loop costs (BENCHMARKS.md, issue 13).
+"""What one mapping evaluation of the valve loop costs (BENCHMARKS.md).
 
     OMP_NUM_THREADS=1 python scripts/mapping_call_cost.py [METHOD ...]
 

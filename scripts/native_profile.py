@@ -1,4 +1,4 @@
-"""Where a trial's simulation time goes, C++ included (BENCHMARKS.md, issue 13).
+"""Where a trial's simulation time goes, C++ included (BENCHMARKS.md).
 
     pip install py-spy
     OMP_NUM_THREADS=1 python scripts/native_profile.py METHOD [--seconds 12] [--raw FILE]

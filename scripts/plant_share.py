@@ -1,4 +1,4 @@
-"""The plants' own share of a four-valve trial's step (BENCHMARKS.md, issue 13).
+"""The plants' own share of a four-valve trial's step (BENCHMARKS.md).
 
     OMP_NUM_THREADS=1 python scripts/plant_share.py METHOD [T]
 

@@ -1,4 +1,4 @@
-"""Real-time factor of one full four-valve trial (BENCHMARKS.md, issue 13).
+"""Real-time factor of one full four-valve trial (BENCHMARKS.md).
 
     OMP_NUM_THREADS=1 python scripts/rtf_trial.py METHOD [--contact-approximation A] [--t-max S]
         [--parallel-sides]

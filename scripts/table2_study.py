@@ -1,4 +1,4 @@
-"""Issue 14's studies: what the Table II analog's numbers come from.
+"""The deviations studies: what the Table II analog's numbers come from.
 
 The studies are sweep specs shipped in ``studies/`` and run by the package's command,
 one worker each (``drake-teleop sweep studies/STUDY.yaml --workers 1 --out
@@ -9,7 +9,7 @@ the figures, ``fits`` runs item 1's fit-only ablations (no simulation, not a swe
     python scripts/table2_study.py run controller_ablation camera_table2 camera_sensitivity
     python scripts/table2_study.py run reference_rate eval_latency
     python scripts/table2_study.py report --figures docs/figures
-    python scripts/table2_study.py fits --out runs/issue14
+    python scripts/table2_study.py fits --out runs/deviations
 """
 
 import argparse
@@ -24,7 +24,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-#: The issue-14 studies, by spec name (``studies/<name>.yaml``).
+#: The deviations studies, by spec name (``studies/<name>.yaml``).
 STUDIES = (
     "controller_ablation",
     "camera_table2",
@@ -411,7 +411,7 @@ def main(argv=None) -> int:
         "--figures", type=Path, default=None, help="write the PNGs here"
     )
     f = sub.add_parser("fits", help="item 1's fit-only ablations (no simulation)")
-    f.add_argument("--out", type=Path, default=Path("runs/issue14"))
+    f.add_argument("--out", type=Path, default=Path("runs/deviations"))
     a = p.parse_args(argv)
     if a.command == "run":
         return run(a.studies, a.runs, a.workers)

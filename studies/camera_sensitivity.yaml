@@ -1,4 +1,4 @@
-# Issue 14 item 5: duration and success of the camera operator against its perception
+# Duration and success of the camera operator against its perception
 # error (`--perception-scale`: 1 is 10 mm along the line of sight, 3 mm across, 3 deg per
 # axis; the three scaled together), every method, one valve per trial.
 # DEVIATIONS.md item 5; docs/figures/camera_sensitivity.png is drawn from its results by

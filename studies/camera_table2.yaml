@@ -1,4 +1,4 @@
-# Issue 14 item 5: the Table II analog with an operator who aims by noisy looks
+# The Table II analog with an operator who aims by noisy looks
 # (`--operator camera`; through a 150 ms video of the remote side for the direct baseline).
 # Ten trials per method, all four valves.
 # DEVIATIONS.md item 5; reproduce with

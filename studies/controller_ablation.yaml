@@ -1,4 +1,4 @@
-# Issue 14 item 2: what the controller's two additions to the paper's law do to the operator.
+# What the controller's two additions to the paper's law do to the operator.
 # The local robot's joint damping (0: the paper's law; 0.3; 1: our default, standing in for
 # a real Panda's joint friction) and its null-space posture spring (2 Nm/rad, our default;
 # 0: off), every method, one valve per trial; the remote robot keeps its defaults.

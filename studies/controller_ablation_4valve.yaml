@@ -1,4 +1,4 @@
-# Issue 14 item 2 on the full task: the controller ablation's joint damping (0: the
+# The controller ablation on the full task: its joint damping (0: the
 # paper's law; 0.3) with the posture spring on, every method, all four valves, trials
 # 0-2; D_j = 1 (the default) is the Table II analog itself (studies/table2.yaml), whose
 # trials 0-2 are the same trials. DEVIATIONS.md item 2; reproduce with

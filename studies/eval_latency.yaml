@@ -1,4 +1,4 @@
-# Issue 14 item 4: the paper's explanation of NN < iterative force (a slower evaluation,
+# The paper's explanation of NN < iterative force (a slower evaluation,
 # a lower update rate). A mapped reference arrives only after its evaluation's latency and
 # the next evaluation starts only then. The paper's Table I times, forward + velocity:
 # iterative 5.54 / 49.4 / 348 ms, NN 1.55 / 1.67 / 1.63 ms for N_s = 1 / 10 / 100 (the NN's

@@ -1,4 +1,4 @@
-# Issue 14 item 3: the rate at which the mappings are evaluated and the references held
+# The rate at which the mappings are evaluated and the references held
 # (100 Hz is the paper's; 1000 evaluates them at every 1 ms control tick). One valve,
 # trial 0 of seed 0. DEVIATIONS.md item 3; reproduce with
 #   drake-teleop sweep studies/reference_rate.yaml --workers 2 --out runs/studies/reference_rate

@@ -1,4 +1,4 @@
-"""One contract suite for every mapping kind (issue 2 section 6).
+"""One contract suite for every mapping kind.
 
 Each kind is one entry of ``KINDS``: how to fit it on ``(local, remote)`` and what it
 promises. Adding a kind is one line, e.g.

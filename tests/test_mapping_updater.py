@@ -1,4 +1,4 @@
-"""Online re-fitting (issue 11): BlendedMapping, the NN fine-tune, and the MappingUpdater
+"""Online re-fitting: BlendedMapping, the NN fine-tune, and the MappingUpdater
 in a small diagram (estimates from a trajectory source, no plant)."""
 
 import numpy as np
@@ -32,7 +32,7 @@ def _moved(poses: Poses, k: int, dp, angle_deg: float) -> Poses:
 @pytest.fixture(scope="module")
 def scene_poses():
     local, remote = valve_scene.grasp_poses(valve_scene.load_scene("default"))
-    moved = _moved(remote, 0, [0.06, 0.0, 0.0], 15.0)  # the issue's 6 cm / 15 degree move
+    moved = _moved(remote, 0, [0.06, 0.0, 0.0], 15.0)  # the moving scenes' 6 cm / 15 degree move
     return local, remote, moved
 
 

@@ -1,4 +1,4 @@
-"""Blocks that move during the task (issue 11): scene events, the servoed block in the
+"""Blocks that move during the task: scene events, the servoed block in the
 plant, and a one-valve task whose remote block moves (the mapping re-fitted online)."""
 
 import copy
@@ -129,7 +129,7 @@ def test_one_valve_task_after_the_remote_block_moved(method):
     assert metrics["estimator"]["rate_hz"] == 30.0
     assert metrics["refit_worker"] == "thread"
     # The swaps moved the mapped reference by centimetres (the block's 6 cm / 15 degree
-    # move), yet added at most 2 mm between two 1 ms ticks (issue 11's target).
+    # move), yet added at most 2 mm between two 1 ms ticks: a seamless swap.
     assert metrics["max_swap_shift_m"] > 0.02
     assert 0.0 < metrics["max_swap_step_m"] <= 2e-3
     assert metrics["max_swap_step_m"] <= metrics["max_swap_step_per_update_m"]

@@ -1,4 +1,4 @@
-"""ObjectPoseEstimator (issue 11): rate, latency, noise, seeding."""
+"""ObjectPoseEstimator: rate, latency, noise, seeding."""
 
 import numpy as np
 import pytest

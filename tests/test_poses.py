@@ -1,4 +1,4 @@
-"""Bad input (issue 2 section 5): every case raises a clear error naming the problem."""
+"""Bad input: every case raises a clear error naming the problem."""
 
 import functools
 import json

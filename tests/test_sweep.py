@@ -132,7 +132,7 @@ def test_shipped_studies_load():
 _SHIPPED = sorted((ROOT / "studies").glob("*.yaml"))
 
 
-def test_the_issue_14_studies_are_shipped():
+def test_the_deviations_studies_are_shipped():
     assert {p.stem for p in _SHIPPED} >= {
         "table2",
         "controller_ablation",

@@ -529,7 +529,7 @@ def test_impedance_controller_velocity_terms_and_saturation():
     Vd = rng.normal(scale=0.2, size=6)
 
     def actuation(gains, pose_d):
-        # The signature: gains is the fourth positional argument.
+        # The public signature: gains is the fourth positional argument.
         ctrl = CartesianImpedanceController(plant, panda.arm, frame, gains, nullspace_stiffness=0.0)
         ctx = ctrl.CreateDefaultContext()
         ctrl.GetInputPort("arm_state").FixValue(ctx, np.r_[q, v])

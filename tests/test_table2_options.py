@@ -1,5 +1,5 @@
-"""Issue 14's options: reference rate, evaluation latency, the camera operator, per-phase
-force; and their one-line errors."""
+"""The options of the deviations studies: reference rate, evaluation latency, the camera
+operator, per-phase force; and their one-line errors."""
 
 import numpy as np
 import pytest

@@ -1,5 +1,5 @@
 """Orientation-free points (via-points) in the fit data, the `viapoint` scene, and valves
-described by three points (issue 11)."""
+described by three points."""
 
 import numpy as np
 import pytest

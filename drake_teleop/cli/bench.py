@@ -23,7 +23,8 @@ PAPER_ITERATIVE = {
     10: (0.61, 4.4, 9.7, 45.0),
     100: (9.5, 28.0, 68.0, 320.0),
 }
-#: Issue 2's targets on the 2-core development machine (same units).
+#: The speeds the iterative mapping is to reach on the 2-core development machine, at
+#: most (same units): printed beside the measured times.
 TARGETS = {1: (0.05, 0.05, 0.1, 0.1), 100: (2.0, 0.5, 1.0, 1.0)}
 
 

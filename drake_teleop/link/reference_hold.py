@@ -1,4 +1,4 @@
-"""A hold of a mapped reference that takes time to compute (issue 14, item 4).
+"""A hold of a mapped reference that takes time to compute.
 
 In the paper the reference poses are "updated at 100 Hz", and its explanation of the NN
 method's lower operator force is that the iterative mapping's slower evaluation lowered

@@ -1,10 +1,10 @@
 """An operator who aims by what it sees: corrective sub-movements from noisy, late looks.
 
 The scripted operator (:class:`~drake_teleop.operators.scripted.ScriptedOperator`) knows
-where its targets are and waits for the end effector to arrive. This one (issue 14, item
-5) only knows what it perceives: it watches a gripper and its valves (the remote ones
-through a video camera with latency for the direct baseline, the local ones directly
-with a learned mapping), looks after each movement, sees the gripper-to-target offset
+where its targets are and waits for the end effector to arrive. This one only knows what
+it perceives: it watches a gripper and its valves (the remote ones through a video camera
+with latency for the direct baseline, the local ones directly with a learned mapping),
+looks after each movement, sees the gripper-to-target offset
 with a random error (depth along the camera's line of sight, lateral, angle), and makes
 a corrective sub-movement of its hand by that offset until the gripper looks aligned.
 After closing it checks on the video that the fingers hold the bar and, if they closed on

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 @dataclass
 class CameraOperatorParams:
-    """How the camera operator perceives and moves (issue 14, item 5).
+    """How the camera operator perceives and moves.
 
     The perception errors are ASSUMPTIONS, not measured values: the studies of
     teleoperation through monoscopic video we found (Drascic 1991, "Skill acquisition and

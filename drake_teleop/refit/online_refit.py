@@ -1,4 +1,4 @@
-"""Wiring of the online re-fit into the bilateral diagram (issue 11).
+"""Wiring of the online re-fit into the bilateral diagram.
 
 Per side the valves' true grasp poses (:class:`GraspPoseTruth`, from the plant) go through
 an :class:`~drake_teleop.refit.pose_estimator.ObjectPoseEstimator`; the
@@ -135,7 +135,7 @@ def swap_steps(
     largest change of ``d``:
 
     - ``max_swap_step_m``: between two ``tick_s`` (1 ms) ticks, i.e. as if the reference
-      were updated every tick (issue 11's "step between two 1 ms ticks", swap only);
+      were updated every tick (the swap alone, the bound a seamless swap keeps);
     - ``max_swap_step_per_update_m``: between two updates of the ``update_period_s``
       reference hold (what the remote side receives per held step, swap only);
     - ``max_swap_shift_m``: the largest ``|d|``, how far the swaps moved the reference.

@@ -254,7 +254,7 @@ def _plot(path: Path, rows: list[dict]) -> Path:
     return path
 
 
-DESIGN = """## What the layer does (defaults in `drake_teleop/scenarios/link_config.py`)
+DESIGN = """## What the layer does (defaults in `drake_teleop/link/link_config.py`)
 
 - **Channel** (`CommunicationChannel`, one per link: reference, feedback, gripper
   command). The sender samples at the 100 Hz hold period, in step with the hold; each
@@ -289,8 +289,7 @@ DESIGN = """## What the layer does (defaults in `drake_teleop/scenarios/link_con
   the joint limits (50 Nm/rad, 2 Nm s/rad); the valve trials never come within 0.5 rad.
 - With the ideal channel the layer passes every value through unchanged: the default
   one-valve trial's logs equal those of the diagram without it (max difference 0,
-  `tests/test_link.py`, and `/work/notes/compare_runs.py` against a run of the code
-  before the layer).
+  `tests/test_link.py`).
 """
 
 

@@ -213,7 +213,7 @@ def MakeBilateralTeleopDiagram(
             hold = bilateral_link.latent_hold(config)
             if hold is not None:
                 # Evaluation takes time: one hold for pose and velocity, which are
-                # computed together (issue 14; the default keeps the two holds).
+                # computed together (the default, no latency, keeps the two holds).
                 hold = add(hold, f"{dst}_reference_hold")
                 holds[f"{dst}_reference"] = hold
                 for what in ("pose", "velocity"):
@@ -257,7 +257,8 @@ def MakeBilateralTeleopDiagram(
             "operator",
         )
     if make_operator is None and script is not None and online and refit.operator_waits:
-        # The scripted operator does not grasp while the remote robot re-aligns (issue 11).
+        # The scripted operator does not grasp while the remote robot re-aligns after a
+        # re-fit, as a person watching it would not.
         builder.Connect(updater.GetOutputPort("busy"), operator.GetInputPort("busy"))
     if operator is not None:
         builder.Connect(

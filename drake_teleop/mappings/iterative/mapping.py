@@ -206,7 +206,7 @@ class IterativeMapping(Mapping):
 
         Warns:
             UserWarning: the fit stopped before reaching both tolerances
-            (``converged=False``); the message gives the errors achieved.
+                (``converged=False``); the message gives the errors achieved.
         """
         fit = fit_layers(
             local,

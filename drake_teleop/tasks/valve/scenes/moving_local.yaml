@@ -1,4 +1,4 @@
-# The default scene, but the local block moves during the task (issue 11): after the
+# The default scene, but the local block moves during the task: after the
 # second valve, while the operator's hand is in free space (retreat and transfer), it
 # slides 6 cm toward the robot and turns 15 degrees about its vertical axis over 1 s. The
 # remote block stays. Event times are in the nominal script's time (a trial's operator
