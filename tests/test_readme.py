@@ -1,4 +1,5 @@
-"""The README describes commands and options that exist, and CI runs its test command."""
+"""The README and the manual describe commands and options that exist, CI runs the README's
+test command, and their code examples run as written."""
 
 from __future__ import annotations
 
@@ -16,6 +17,11 @@ from drake_teleop.cli.main import COMMANDS
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
+#: The manual's pages and the reports, with the README: every text that names a command.
+PAGES = {
+    p.relative_to(ROOT).as_posix(): p.read_text()
+    for p in [ROOT / "README.md", ROOT / "BENCHMARKS.md", *sorted((ROOT / "docs").rglob("*.md"))]
+}
 
 
 def _options(command: str) -> set[str]:
@@ -24,21 +30,38 @@ def _options(command: str) -> set[str]:
     return {s for a in parser._actions for s in a.option_strings}
 
 
-def test_every_command_and_option_in_the_readme_exists():
-    uses = re.findall(r"drake-teleop ([a-z][a-z0-9-]*)([^`\n]*)", README)
-    assert {c for c, _ in uses} >= {"valve", "toy2d", "bench", "bilateral"}
-    for command, rest in uses:
-        assert command in COMMANDS, f"README names drake-teleop {command}, which does not exist"
-        missing = set(re.findall(r"--[a-z][a-z-]*", rest)) - _options(command)
+def test_every_command_and_option_in_the_readme_and_the_manual_exists():
+    named = set()
+    for page, text in PAGES.items():
+        for command, rest in re.findall(r"drake-teleop ([a-z][a-z0-9-]*)([^`\n]*)", text):
+            assert command in COMMANDS, f"{page} names drake-teleop {command}, which does not exist"
+            missing = set(re.findall(r"--[a-z][a-z-]*", rest)) - _options(command)
+            assert not missing, f"{page}: drake-teleop {command} has no options {sorted(missing)}"
+            named.add(command)
+    assert named == set(COMMANDS), f"no page shows {sorted(set(COMMANDS) - named)}"
+
+
+def test_the_readme_names_the_main_commands_and_options_that_exist():
+    section = README[README.index("## What it does") : README.index("## The library")]
+    items = [i for i in re.split(r"\n- ", section)[1:]]
+    commands = set()
+    for item in items:
+        command = re.search(r"drake-teleop ([a-z][a-z0-9-]*)", item).group(1)
+        commands.add(command)
+        missing = set(re.findall(r"`(--[a-z][a-z-]*)", item)) - _options(command)
         assert not missing, f"README: drake-teleop {command} has no options {sorted(missing)}"
+    assert commands >= {"valve", "toy2d", "bilateral", "interactive", "sweep"}
 
 
 def test_ci_runs_the_readme_test_command_word_for_word():
     ci = (ROOT / ".ci" / "run").read_text()
-    test_line = next(
-        line.strip() for line in README.splitlines() if "pip install" in line and "[test]" in line
-    )
-    assert test_line in ci
+    for page in ("README.md", "docs/setup.md"):
+        test_line = next(
+            line.strip()
+            for line in PAGES[page].splitlines()
+            if "pip install" in line and "[test]" in line
+        )
+        assert test_line in ci, page
 
 
 _FAKE_PYTHON = """#!/usr/bin/env bash
@@ -85,31 +108,39 @@ def test_ci_script_fails_when_the_install_or_a_test_fails(tmp_path, fail):
         assert calls[-1] == ("pip install -e .[test]" if fail == "install" else "python -m pytest")
 
 
-def test_the_readme_library_names_import_from_where_it_says():
-    import drake_teleop.systems as systems
-
-    import drake_teleop.teleop.bilateral as bilateral
-
-    first = next(line for line in README.splitlines() if line.startswith("from drake_teleop"))
-    exec(first, {})  # the README's import line works as written
-    drake_side = README[README.index("The Drake side") :]
-    drake_side = drake_side[: drake_side.index("\n\n")]
-    for name in re.findall(r"`([A-Z][A-Za-z]+)[`(]", drake_side):
-        assert hasattr(systems, name) or hasattr(bilateral, name), name
-    assert hasattr(bilateral, "logs_to_dict")
+def _python_block(text: str, heading: str) -> str:
+    section = text[text.index(heading) :]
+    return section[section.index("```python") + len("```python") : section.index("```\n\n")]
 
 
-def test_the_readme_own_operator_example_drives_both_robots():
-    """The "Your own operator" block, run as written: the user's LeafSystem pushes the local
-    hand down and closes the gripper; the remote robot follows through the mapping."""
+def test_the_readme_library_example_runs_as_written():
+    """The ten lines fit a mapping on three objects moved and turned, and map a hand pose
+    and velocity between them there and back."""
     import numpy as np
 
-    section = README[README.index("### Your own operator") :]
-    code = section[section.index("```python") + len("```python") : section.index("```\n\n")]
     scope: dict = {}
-    exec(compile(code, "README.md", "exec"), scope)
+    exec(compile(_python_block(README, "## The library in ten lines"), "README.md", "exec"), scope)
+    mapping, local, remote = scope["mapping"], scope["local"], scope["remote"]
+    assert mapping.fit_report.converged
+    p_objects, _ = mapping.forward(local.positions, local.quaternions)
+    assert np.abs(p_objects - remote.positions).max() < 2e-3
+    # Between the objects the hand moves as they do: about 10 cm along x.
+    assert np.allclose(scope["p"], np.add(scope["hand"], [0.1, 0.0, 0.0]), atol=1e-2)
+    assert np.allclose(scope["v"], [0.05, 0.0, 0.0], atol=5e-3)
+    assert np.allclose(scope["hand_again"], scope["hand"], atol=1e-9)
+
+
+def test_the_manual_own_operator_example_drives_both_robots():
+    """The manual's "Your own operator" block, run as written: the user's LeafSystem pushes
+    the local hand down and closes the gripper; the remote robot follows through the
+    mapping."""
+    import numpy as np
+
+    code = _python_block(PAGES["docs/diagram.md"], "## Your own operator")
+    scope: dict = {}
+    exec(compile(code, "docs/diagram.md", "exec"), scope)
     teleop, simulator = scope["teleop"], scope["simulator"]
-    from drake_teleop.teleop.bilateral import logs_to_dict
+    from drake_teleop.teleop.handles import logs_to_dict
 
     logs = logs_to_dict(teleop, simulator.get_context())
     local_z, remote_z = logs["local_ee_pose"][:, 2], logs["remote_ee_pose"][:, 2]

@@ -18,7 +18,7 @@ class GripperController(Diagram):
     Built from Drake's C++ primitives (a saturation of the command, one matrix gain on
     ``[q_1, q_2, dq_1, dq_2, w_cmd]``, a saturation of the forces, a gain for the width):
     this runs every 1 ms step on both robots, and a Python LeafSystem's output costs several
-    microseconds more per evaluation (see BENCHMARKS.md, "Faster trials").
+    microseconds more per evaluation (BENCHMARKS.md, "Measurements behind design choices").
 
     .. pydrake_system::
 

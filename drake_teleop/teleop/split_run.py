@@ -6,7 +6,7 @@ step in parallel from one exchange to the next, ``SAMPLE_LAG / 2`` after each sa
 of the cut signals (every ``reference_period``): each half has captured what it sends at
 the sample time, and the other fixes it on its cut inputs before its receivers sample, at
 ``SAMPLE_LAG``. This is the whole diagram's simulation in the same floats, 1.5-2.2x
-faster on two free cores (BENCHMARKS.md, "Each side in its own process").
+faster on two free cores (BENCHMARKS.md, "Trial real-time factors").
 """
 
 from __future__ import annotations
