@@ -13,7 +13,11 @@ HELP = "the loop under delay, loss and outages, and start-up far from the refere
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--out", type=Path, default=None, help="output folder (default: a fresh one under runs/)"
+        "--out",
+        type=Path,
+        default=None,
+        help="the folder that gets RELIABILITY.md, results.json and reliability_force.png "
+        "(default: a fresh one under runs/)",
     )
     parser.add_argument(
         "--force", action="store_true", help="allow writing into an existing non-empty --out"

@@ -1,5 +1,6 @@
 """Configs of the link between the two sides: the network, the delay-aware feedback and
-the safety layer (built by :mod:`.bilateral`, documented in RELIABILITY.md).
+the safety layer (wired by :mod:`.link_functions`; the manual's docs/link.md, measured in
+docs/reports/RELIABILITY.md).
 
 Plain dataclasses loadable with ``pydrake.common.yaml.yaml_load_typed``; every
 ``validate`` names the first bad field. The defaults are the ideal channel, full feedback
