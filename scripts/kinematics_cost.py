@@ -102,6 +102,10 @@ def main(argv=None) -> None:
     from drake_teleop.tasks.valve import fits as valve_mappings
     from drake_teleop.tasks.valve import scene as valve_scene
     from drake_teleop.tasks.valve import trials as valve_trials
+    from drake_teleop.tasks.valve.experiment_config import (
+        SceneChoiceConfig,
+        ValveExperimentConfig,
+    )
     from drake_teleop.tasks.valve.trial import run_trial
 
     scene = valve_scene.load_scene("default")
@@ -110,7 +114,8 @@ def main(argv=None) -> None:
         args.method, valve_trials.perturb_scene(scene, trial)
     )
     kw = dict(mapping=mapping, fit_info=info)
-    run_trial(scene, args.method, trial, valves=[0], t_max=0.5, **kw)  # warm-up
+    one_valve = ValveExperimentConfig(scene=SceneChoiceConfig(valves=1))
+    run_trial(scene, args.method, trial, one_valve, t_max=0.5, **kw)  # warm-up
     acc, captured = collections.defaultdict(float), {}
     impedance.CartesianImpedanceController._calc_kinematics = _timed_kinematics(acc, captured)
     run_trial(scene, args.method, trial, t_max=args.seconds, **kw)

@@ -23,6 +23,10 @@ def main(argv=None) -> None:
     from drake_teleop.tasks.valve import fits as valve_mappings
     from drake_teleop.tasks.valve import scene as valve_scene
     from drake_teleop.tasks.valve import trials as valve_trials
+    from drake_teleop.tasks.valve.experiment_config import (
+        SceneChoiceConfig,
+        ValveExperimentConfig,
+    )
     from drake_teleop.tasks.valve.trial import run_trial
 
     scene = valve_scene.load_scene("default")
@@ -30,7 +34,8 @@ def main(argv=None) -> None:
     mapping, info = valve_mappings.fit_mapping(
         args.method, valve_trials.perturb_scene(scene, trial)
     )
-    run_trial(scene, args.method, trial, mapping=mapping, fit_info=info, valves=[0], t_max=0.5)
+    one_valve = ValveExperimentConfig(scene=SceneChoiceConfig(valves=1))
+    run_trial(scene, args.method, trial, one_valve, mapping=mapping, fit_info=info, t_max=0.5)
     profile = cProfile.Profile()
     profile.enable()
     m, _, _ = run_trial(

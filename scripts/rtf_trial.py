@@ -42,14 +42,21 @@ def main(argv=None) -> None:
     def hook(config):
         config.discrete_contact_approximation = args.contact_approximation
 
-    from drake_teleop.tasks.valve.run_options import ValveRunOptions
+    from drake_teleop.tasks.valve.experiment_config import (
+        SceneChoiceConfig,
+        ValveExperimentConfig,
+    )
+    from drake_teleop.tasks.valve.run_options import RunConfig
 
-    options = ValveRunOptions(parallel_sides=args.parallel_sides)
-    kw = dict(mapping=mapping, fit_info=info, config_hook=hook, options=options)
-    run_trial(scene, args.method, trial, valves=[0], t_max=0.5, **kw)  # warm-up
+    config = ValveExperimentConfig(run=RunConfig(parallel_sides=args.parallel_sides))
+    one_valve = ValveExperimentConfig(
+        scene=SceneChoiceConfig(valves=1), run=RunConfig(parallel_sides=args.parallel_sides)
+    )
+    kw = dict(mapping=mapping, fit_info=info, config_hook=hook)
+    run_trial(scene, args.method, trial, one_valve, t_max=0.5, **kw)  # warm-up
     if args.t_max is not None:
         kw["t_max"] = args.t_max
-    m, _, _ = run_trial(scene, args.method, trial, **kw)
+    m, _, _ = run_trial(scene, args.method, trial, config, **kw)
     print(
         json.dumps(
             {

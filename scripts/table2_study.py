@@ -154,7 +154,17 @@ def _rows(runs: Path, study: str):
     path = runs / study / "results.parquet"
     if not path.is_file():
         return None
+    from drake_teleop.sweep.sweep_config import ALIASES
+
     frame = pd.read_parquet(path)
+    # A spec keyed by config paths (run.local_joint_damping): its columns by the short
+    # names (the options' names) used below, which older results have.
+    short = {
+        f"grid.{paths[0]}": f"grid.{name}"
+        for name, (paths, convert) in ALIASES.items()
+        if len(paths) == 1 and convert is None
+    }
+    frame = frame.rename(columns=short)
     return frame[frame.status == "ok"]
 
 

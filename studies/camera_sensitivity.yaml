@@ -11,5 +11,5 @@ trials: 10
 seed: 0
 valves: 1
 grid:
-  operator: [camera]
-  perception_scale: [0.0, 1.0, 2.0, 4.0]
+  operator.kind: [camera]
+  operator.camera.error_scale: [0.0, 1.0, 2.0, 4.0]

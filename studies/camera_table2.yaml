@@ -10,4 +10,4 @@ trials: 10
 seed: 0
 valves: 4
 grid:
-  operator: [camera]
+  operator.kind: [camera]

@@ -12,5 +12,5 @@ trials: 10
 seed: 0
 valves: 1
 grid:
-  local_joint_damping: [0.0, 0.3, 1.0]
-  local_posture_stiffness: [2.0, 0.0]
+  run.local_joint_damping: [0.0, 0.3, 1.0]
+  run.local_posture_stiffness: [2.0, 0.0]

@@ -10,4 +10,4 @@ trials: 3
 seed: 0
 valves: 4
 grid:
-  local_joint_damping: [0.0, 0.3]
+  run.local_joint_damping: [0.0, 0.3]

@@ -14,4 +14,4 @@ trials: 1
 seed: 0
 valves: 1
 grid:
-  eval_latency: [none, measured, "1.55", "5.54", "11.84", "49.4", "348"]
+  run.eval_latency: [none, measured, "1.55", "5.54", "11.84", "49.4", "348"]

@@ -7,4 +7,4 @@ trials: 3
 seed: 0
 valves: 1
 grid:
-  mu: [0.4, 0.6]            # an iterative fit parameter: the other methods run once
+  fit.iterative.mu: [0.4, 0.6]   # an iterative fit setting: the other methods run once

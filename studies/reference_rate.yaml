@@ -9,4 +9,4 @@ trials: 1
 seed: 0
 valves: 1
 grid:
-  reference_rate_hz: [50.0, 100.0, 250.0, 1000.0]
+  run.reference_rate_hz: [50.0, 100.0, 250.0, 1000.0]

@@ -46,7 +46,7 @@ def _rewrite_meta(src, dst, change):
 
 def _robot_files(d):
     """Bad robot configs, each one edit of the shipped panda.yaml."""
-    from drake_teleop.robots.robot_config import ROBOT_DIR
+    from drake_teleop.robots.robot_files import ROBOT_DIR
 
     text = (ROBOT_DIR / "panda.yaml").read_text()
     edits = {
@@ -217,8 +217,12 @@ def scenes(tmp_path):
             {
                 "format": "drake_teleop.common.manifest/1",
                 "command": "valve",
-                "options": {"warp_speed": 9},
-                "config": {"scene_yaml": text, "trials": [{"seed": 1}]},
+                "options": {},
+                "config": {
+                    "experiment_yaml": "warp_speed: 9\n",
+                    "scene_yaml": text,
+                    "trials": [{"seed": 1}],
+                },
             }
         )
     )
@@ -228,7 +232,7 @@ def scenes(tmp_path):
                 "format": "drake_teleop.common.manifest/1",
                 "command": "valve",
                 "options": {},
-                "config": {"scene_yaml": text},
+                "config": {"experiment_yaml": "{}\n", "scene_yaml": text},
             }
         )
     )
@@ -240,7 +244,7 @@ VALVE = [
     (["--trials", "two"], "argument --trials: 'two' is not an integer"),
     (["--seed", "-1"], "argument --seed: must be >= 0"),
     (["--valves", "0"], "argument --valves: must be >= 1"),
-    (["--valves", "9"], "--valves must be in 1..4"),
+    (["--valves", "9"], "scene.valves: must be in 1..4"),
     (["--method", "spline"], "argument --method: invalid choice: 'spline'"),
     (["--bogus"], "unrecognized arguments: --bogus"),
     (["--scene", "no_such_scene"], "unknown valve scene 'no_such_scene'"),
@@ -264,11 +268,11 @@ VALVE = [
     (["--from-manifest", "{d}/notjson.json"], "notjson.json is not a readable manifest"),
     (["--from-manifest", "{d}/good.yaml"], "good.yaml is not a readable manifest"),
     (["--from-manifest", "{d}/toy.json"], "is a manifest of 'drake-teleop toy2d', not of valve"),
-    (["--from-manifest", "{d}/extra_option.json"], "options ['warp_speed'] are not options"),
+    (["--from-manifest", "{d}/extra_option.json"], "experiment_yaml: warp_speed: unknown field"),
     (["--from-manifest", "{d}/no_trials.json"], "config.scene_yaml / config.trials unreadable"),
     (["--remote", "lcm"], "valve on a robot over LCM needs --fake-driver"),
-    (["--fake-driver"], "--fake-driver needs --local lcm or --remote lcm"),
-    (["--remote", "lcm", "--fake-driver", "--lcm-url", "memq://"], "--lcm-url is for a driver"),
+    (["--fake-driver"], "interfaces.fake_driver: needs a side over LCM"),
+    (["--remote", "lcm", "--fake-driver", "--lcm-url", "memq://"], "lcm_url is for a driver"),
     *ROBOT_ROWS,
 ]
 

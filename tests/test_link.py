@@ -20,6 +20,11 @@ from drake_teleop.studies.reliability import (
 from drake_teleop.tasks.valve import fits as valve_mappings
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.experiment_config import (
+    LinkConfig,
+    SceneChoiceConfig,
+    ValveExperimentConfig,
+)
 from drake_teleop.tasks.valve.trial import run_trial
 
 
@@ -33,10 +38,12 @@ def valve_setup():
     return scene, trial, mapping, info
 
 
-def _trial(valve_setup, **kw):
-    scene, trial, mapping, info = valve_setup
-    kw.setdefault("mapping", mapping)
-    return run_trial(scene, "iterative", trial, fit_info=info, valves=[0], **kw)
+def _trial(valve_setup, mapping=None, t_max=None, **link):
+    scene, trial, fitted, info = valve_setup
+    config = ValveExperimentConfig(scene=SceneChoiceConfig(valves=1), link=LinkConfig(**link))
+    return run_trial(
+        scene, "iterative", trial, config, mapping=mapping or fitted, fit_info=info, t_max=t_max
+    )
 
 
 @pytest.mark.slow
@@ -129,12 +136,13 @@ def test_a_mapping_that_starts_raising_fails_the_trial(valve_setup):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--loss", "1.5"], "--loss must be in [0, 1)"),
-        (["--delay-ms", "-5"], "--delay-ms must be"),
+        # The valve command names the config path too (link.channel.loss: ... (--loss)).
+        (["--loss", "1.5"], "must be in [0, 1), got 1.5"),
+        (["--delay-ms", "-5"], "must be a finite number >= 0, got -"),
         (["--outage", "3"], "--outage must be START_S:DURATION_S"),
         (["--outage", "3:-1"], "--outage needs"),
-        (["--feedback", "maybe"], "--feedback must be one of"),
-        (["--loss", "0.9", "--burst", "3"], "--loss/--burst"),
+        (["--feedback", "maybe"], "must be one of"),
+        (["--loss", "0.9", "--burst", "3"], "with bursts of 3.0 packets is impossible"),
     ],
 )
 def test_bad_link_options_are_one_line_errors(argv, message, tmp_path, capsys):

@@ -12,6 +12,11 @@ from drake_teleop.mappings import DirectMapping
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trial as valve_run
 from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.experiment_config import (
+    OutputConfig,
+    SceneChoiceConfig,
+    ValveExperimentConfig,
+)
 from drake_teleop.tasks.valve.scene import (
     SceneError,
     SceneEventConfig,
@@ -107,6 +112,12 @@ def test_the_plant_moves_the_block_and_its_valves_along_the_path():
     assert np.allclose(X.GetAsMatrix4(), X0.GetAsMatrix4(), atol=1e-9)
 
 
+#: One valve, the NN cache left alone.
+_ONE_VALVE = ValveExperimentConfig(
+    scene=SceneChoiceConfig(valves=1), output=OutputConfig(use_cache=False)
+)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("method", ["iterative", "direct"])
 def test_one_valve_task_after_the_remote_block_moved(method):
@@ -115,9 +126,7 @@ def test_one_valve_task_after_the_remote_block_moved(method):
     (direct), and the remote valve still turns."""
     scene = valve_scene.load_scene("default")
     scene.events = [_event(time_s=0.3, duration_s=1.0)]
-    metrics, _, _ = valve_run.run_trial(
-        scene, method, valve_trials.TrialParams(), valves=[0], use_cache=False
-    )
+    metrics, _, _ = valve_run.run_trial(scene, method, valve_trials.TrialParams(), _ONE_VALVE)
     assert metrics["done"] and metrics["timeouts"] == 0
     assert metrics["remote_valve_angles_deg"][0] >= 85.0
     if method == "direct":
@@ -143,7 +152,7 @@ def test_operator_waits_at_the_pregrasp_until_the_swap_is_over():
     scene = valve_scene.load_scene("default")
     scene.events = [_event(time_s=1.6, duration_s=0.5)]
     metrics, _, logs = valve_run.run_trial(
-        scene, "iterative", valve_trials.TrialParams(), valves=[0], use_cache=False
+        scene, "iterative", valve_trials.TrialParams(), _ONE_VALVE
     )
     assert metrics["done"] and metrics["timeouts"] == 0
     assert metrics["remote_valve_angles_deg"][0] >= 85.0

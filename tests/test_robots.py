@@ -327,11 +327,9 @@ def test_six_joint_arm_has_no_nullspace_term_and_the_models_torque_limits():
 
 def test_bilateral_diagram_with_different_robots_and_one_without_a_gripper():
     from drake_teleop.mappings import DirectMapping
-    from drake_teleop.teleop.bilateral import (
-        MakeBilateralTeleopDiagram,
-        logs_to_dict,
-    )
+    from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
     from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
+    from drake_teleop.teleop.handles import logs_to_dict
 
     config = BilateralTeleopConfig()
     arm6 = load_robot("arm6")
@@ -370,7 +368,7 @@ def test_unknown_robot_is_a_one_line_error(tmp_path, capsys, command):
     out = tmp_path / "out"
     assert cli.main([command, "--remote-robot", "ur5", "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith(f"drake-teleop {command}: error: unknown robot 'ur5'")
+    assert err.startswith(f"drake-teleop {command}: error: ") and "unknown robot 'ur5'" in err
     assert "\n" not in err
     assert not out.exists()  # refused before anything was written
 

@@ -1,5 +1,6 @@
 """Runs that lose nothing: independent trials, manifests, exact reruns, atomic writes."""
 
+import dataclasses
 import json
 import os
 
@@ -12,6 +13,12 @@ from drake_teleop.common import io
 from drake_teleop.common.manifest import MANIFEST_FORMAT
 from drake_teleop.mappings import DirectMapping
 from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve.experiment_config import (
+    SceneChoiceConfig,
+    ValveExperimentConfig,
+    dump_config,
+    load_config,
+)
 from drake_teleop.tasks.valve.trials import (
     TrialParams,
     sample_trials,
@@ -34,11 +41,13 @@ def failing_then_good(tmp_path_factory):
     scene = valve_scene.load_scene("default")
     good = sample_trials(1, seed=5)[0]
     bad = TrialParams(seed=1, valve_friction_scale=-1.0)
+    config = ValveExperimentConfig(scene=SceneChoiceConfig(valves=1), methods=["direct"])
     manifest = {
         "format": MANIFEST_FORMAT,
         "command": "valve",
-        "options": {"method": "direct", "seed": 0, "scene": "default", "valves": 1},
+        "options": {},
         "config": {
+            "experiment_yaml": dump_config(config),
             "scene_yaml": yaml_dump_typed(scene),
             "trials": [bad.__dict__, good.__dict__],
         },
@@ -74,11 +83,13 @@ def test_manifest_records_the_run(failing_then_good):
     m = json.loads((a / "manifest.json").read_text())
     assert m["format"] == MANIFEST_FORMAT and m["command"] == "valve"
     assert m["status"] == "complete" and m["start_time"] <= m["end_time"]
-    # Every argparse option, generically, including ones this test never passed.
-    assert {"method", "trials", "seed", "scene", "valves", "no_cache", "no_plots"} <= set(
-        m["options"]
-    )
-    assert m["options"]["method"] == "direct" and m["options"]["valves"] == 1
+    # The options given, and the whole config (YAML for the rerun, and as a mapping).
+    assert m["options"]["from_manifest"].endswith("hand.json") and "method" not in m["options"]
+    experiment = m["config"]["experiment"]
+    assert experiment["methods"] == ["direct"] and experiment["scene"]["valves"] == 1
+    assert experiment["output"]["out"] == str(a) and experiment["trials"] == 2
+    rerun = load_config(m["config"]["experiment_yaml"], "manifest")
+    assert dataclasses.asdict(rerun) == experiment
     assert [t["valve_friction_scale"] for t in m["config"]["trials"]][0] == -1.0
     assert m["config"]["scene"]["name"] == "default"
     assert m["seeds"]["trial_perturbations"] == [1, sample_trials(1, seed=5)[0].seed]

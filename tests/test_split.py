@@ -20,7 +20,12 @@ from drake_teleop.tasks.valve import fits as valve_mappings
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import script as valve_script
 from drake_teleop.tasks.valve import trials as valve_trials
-from drake_teleop.tasks.valve.run_options import ValveRunOptions
+from drake_teleop.tasks.valve.experiment_config import (
+    LinkConfig,
+    SceneChoiceConfig,
+    ValveExperimentConfig,
+)
+from drake_teleop.tasks.valve.run_options import RunConfig
 from drake_teleop.tasks.valve.trial import run_trial
 from drake_teleop.tasks.valve.trial_setup import make_config
 from drake_teleop.teleop import split as bilateral_split
@@ -48,23 +53,18 @@ def setups():
     return scene, trial, out
 
 
-def _both(setups, method, **kw):
+def _both(setups, method, t_max, **link):
     scene, trial, fits = setups
     mapping, info = fits[method]
     runs = []
     for parallel in (False, True):
-        options = ValveRunOptions(parallel_sides=parallel)
+        config = ValveExperimentConfig(
+            scene=SceneChoiceConfig(valves=1),
+            run=RunConfig(parallel_sides=parallel),
+            link=LinkConfig(**link),
+        )
         runs.append(
-            run_trial(
-                scene,
-                method,
-                trial,
-                mapping=mapping,
-                fit_info=info,
-                valves=[0],
-                options=options,
-                **kw,
-            )
+            run_trial(scene, method, trial, config, mapping=mapping, fit_info=info, t_max=t_max)
         )
     return runs
 

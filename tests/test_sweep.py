@@ -16,11 +16,21 @@ from drake_teleop.sweep.sweep import (
     expand,
 )
 from drake_teleop.sweep.sweep_config import (
+    ALIASES,
+    CONFIG_PATHS,
     SweepSpecError,
     check_spec,
+    grid_key,
     load_sweep_spec,
 )
 from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.experiment_config import (
+    OPTIONS,
+    OutputConfig,
+    SceneChoiceConfig,
+    ValveExperimentConfig,
+    apply_options,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -34,25 +44,33 @@ BAD_SPECS = [
     ({"scene": "nowhere"}, "unknown valve scene 'nowhere'"),
     ({"scene": "missing.yaml"}, "no valve scene file"),
     ({"valves": 5}, "valves: 5 but scene"),
-    ({"grid": {"mu": [0.4, 1.5]}}, "mu (a iterative fit parameter) must be < 1.0"),
-    ({"grid": {"mu": ["a"]}}, "mu (a iterative fit parameter) must be a number"),
+    ({"grid": {"mu": [0.4, 1.5]}}, "grid: mu = 1.5: fit.iterative.mu: must be < 1.0"),
+    ({"grid": {"mu": ["a"]}}, "fit.iterative.mu: must be a number"),
+    ({"grid": {"fit.iterative.mu": [1.5]}}, "fit.iterative.mu: must be < 1.0"),
     ({"grid": {"mu": [float("nan")]}}, "must be finite"),
     ({"grid": {"mu": []}}, "grid: mu must be a non-empty list"),
     ({"grid": {"mu": 0.4}}, "grid: mu must be a non-empty list"),
     ({"grid": {"mu": [0.4, 0.4]}}, "lists a value twice"),
-    ({"grid": {"coupling_layers": [0]}}, "coupling_layers (a nn fit parameter) must be >= 1"),
+    ({"grid": {"coupling_layers": [0]}}, "fit.nn.coupling_layers: must be >= 1"),
     ({"grid": {"hidden_units": [2.5]}}, "must be an integer"),
     ({"grid": {"polish": [1]}}, "must be true or false"),
-    ({"grid": {"lambdas": [[0.1, 0.2]]}}, "must be a list of 3 numbers"),
+    ({"grid": {"lambdas": [[0.1, 0.2]]}}, "must be a list of 3 finite numbers"),
     ({"grid": {"trials": [1, 2]}}, "use the top-level 'trials'"),
     ({"grid": {"out": ["x"]}}, "cannot be swept"),
     ({"grid": {"remote": ["lcm"]}}, "cannot be swept"),
+    ({"grid": {"interfaces.remote.kind": ["lcm"]}}, "cannot be swept"),
+    ({"grid": {"run.parallel_sides": [True]}}, "run.parallel_sides cannot be swept"),
     ({"grid": {"parallel_sides": [True]}}, "parallel_sides cannot be swept"),
     ({"grid": {"valves": [1, 2]}}, "use the top-level 'valves'"),
     ({"grid": {"warp_speed": [1]}}, "unknown key 'warp_speed'"),
-    ({"grid": {"no_cache": ["yes"]}}, "is a flag; its values must be true or false"),
-    ({"grid": {"local_joint_damping": [-0.5]}}, "--local-joint-damping must be finite"),
-    ({"grid": {"local_posture_stiffness": [float("inf")]}}, "--local-posture-stiffness"),
+    ({"grid": {"link.channel.delay_ms": [1]}}, "nearest: link.channel.delay_s"),
+    ({"grid": {"fit.mu": [0.5]}}, "nearest: fit.iterative.mu"),
+    ({"grid": {"no_cache": ["yes"]}}, "no_cache = 'yes': must be true or false"),
+    ({"grid": {"output.use_cache": ["yes"]}}, "output.use_cache: must be true or false"),
+    ({"grid": {"local_joint_damping": [-0.5]}}, "run.local_joint_damping: must be finite"),
+    ({"grid": {"local_posture_stiffness": [float("inf")]}}, "(--local-posture-stiffness)"),
+    ({"grid": {"operator.kind": ["robot"]}}, "operator.kind: must be one of ideal, camera"),
+    ({"grid": {"loss": [0.9], "burst": [3.0]}}, "link.channel.loss: 0.9 with bursts of 3.0"),
     ({"grid": "mu"}, "grid must be a mapping"),
     ("just text", "expected a mapping"),
 ]
@@ -97,10 +115,10 @@ def test_fit_axis_collapses_for_methods_without_it_and_trials_follow_valve_seeds
     assert count == {"iterative": 2 * 2, "nn": 3 * 2, "direct": 1 * 2}
     assert len({t["trial_id"] for t in tasks}) == len(tasks)
     it = [t for t in tasks if t["method"] == "iterative"]
-    assert {json.dumps(t["fit_options"]["iterative"]) for t in it} == {
-        '{"mu": 0.4}',
-        '{"mu": 0.6}',
-    }
+    assert {t["config"].fit.iterative.mu for t in it} == {0.4, 0.6}
+    # The fit options are what differs from the default fit (mu 0.6 is the default).
+    assert {json.dumps(t["fit_options"]["iterative"]) for t in it} == {'{"mu": 0.4}', "{}"}
+    assert all(t["config"].fit.nn.coupling_layers in (2, 4, 6) for t in tasks)
     # Trial k of every grid point is trial k of `valve --trials 2 --seed 5`.
     assert {t["trial"] for t in tasks} == {0, 1}
     assert valve_trials.sample_trials(2, 5)[1].seed != valve_trials.sample_trials(2, 5)[0].seed
@@ -146,26 +164,47 @@ def test_the_deviations_studies_are_shipped():
 @pytest.mark.parametrize("path", _SHIPPED, ids=lambda p: p.stem)
 def test_every_shipped_study_loads_and_each_grid_point_is_a_different_run(path):
     """A shipped spec must not go stale: it loads and validates against the current
-    options (no trial runs), its name is its file's, its header's command runs it, and no
-    two grid points of a method reach ``run_experiment`` with the same options (an axis
-    that an option change left without effect would)."""
-    from drake_teleop.cli import valve as valve_command
-    from drake_teleop.sweep.sweep import _argv
-    from drake_teleop.sweep.sweep_config import valve_parser
-
+    config (no trial runs), its keys are config paths, its name is its file's, its
+    header's command runs it, and no two grid points of a method give the same config."""
     spec = load_sweep_spec(path)
     assert spec.name == path.stem
     assert f"drake-teleop sweep studies/{path.name}" in path.read_text()
-    parser = valve_parser()
+    assert set(spec.grid) <= set(CONFIG_PATHS), "shipped specs use config paths"
     by_method: dict[str, list] = {}
     for task in expand(spec):
-        if task["trial"] == 0 and not spec.fit_keys[task["method"]]:
-            args = parser.parse_args(_argv(task))
-            by_method.setdefault(task["method"], []).append(
-                repr(valve_command.experiment_options(args))
-            )
-    for method, options in by_method.items():
-        assert len(set(options)) == len(options), f"{path.name}: {method} repeats a run"
+        if task["trial"] == 0:
+            by_method.setdefault(task["method"], []).append(repr(task["config"]))
+    for method, configs in by_method.items():
+        assert len(set(configs)) == len(configs), f"{path.name}: {method} repeats a run"
+
+
+def test_old_keys_are_aliases_of_config_paths():
+    """A spec of option names gives the same trials (the same configs) as one of paths."""
+    old = check_spec(
+        {
+            "methods": ["iterative", "nn"],
+            "grid": {"mu": [0.4], "delay_ms": [50], "perception_scale": [2.0]},
+        },
+        base=ROOT,
+    )
+    new = check_spec(
+        {
+            "methods": ["iterative", "nn"],
+            "grid": {
+                "fit.iterative.mu": [0.4],
+                "link.channel.delay_s": [0.05],
+                "operator.camera.error_scale": [2.0],
+            },
+        },
+        base=ROOT,
+    )
+    a, b = expand(old), expand(new)
+    assert [t["config"] for t in a] == [t["config"] for t in b]
+    assert a[0]["config"].link.channel.delay_s == 50 * 1e-3
+    assert ALIASES["position_tolerance"][0] == (
+        "fit.iterative.position_tolerance",
+        "fit.nn.position_tolerance",
+    )
 
 
 def test_phase_forces_are_mean_and_std_across_trials():
@@ -204,7 +243,6 @@ def test_compare_summaries_finds_what_differs_and_skips_the_clock():
 @pytest.mark.slow
 def test_sweep_on_two_workers_records_resumes_and_equals_valve(tmp_path, capsys):
     from drake_teleop.tasks.valve.experiment import run_experiment
-    from drake_teleop.tasks.valve.scene import load_scene
 
     spec = tmp_path / "small.yaml"
     spec.write_text(
@@ -234,16 +272,14 @@ def test_sweep_on_two_workers_records_resumes_and_equals_valve(tmp_path, capsys)
     assert set(rows.worker) <= {"0", "1"} and (rows.wall_s > 0).all()
 
     # The same trials through `valve`'s code path, in this process.
-    ref = run_experiment(
-        load_scene("default"),
-        ["iterative", "direct"],
+    config = ValveExperimentConfig(
+        scene=SceneChoiceConfig(valves=1),
+        methods=["iterative", "direct"],
         trials=2,
         seed=0,
-        out=tmp_path / "valve",
-        valves=[0],
-        plots=False,
-        progress=False,
+        output=OutputConfig(out=str(tmp_path / "valve"), plots=False),
     )
+    ref = run_experiment(config, progress=False)
     for t in tasks:
         if t is broken:
             continue
@@ -289,8 +325,9 @@ def test_sweep_on_two_workers_records_resumes_and_equals_valve(tmp_path, capsys)
     assert "holds another sweep" in capsys.readouterr().err
 
 
-#: A valid non-default value of every sweepable valve option. A new valve option makes
-#: the test below fail until it is listed here, so no grid key is silently ignored.
+#: A valid non-default value of every sweepable valve option (its old grid key). A new
+#: valve option makes the test below fail until it is listed here, so no grid key is
+#: silently ignored.
 _SAMPLE_VALUES = {
     "no_cache": True,
     "reference_rate_hz": 250.0,
@@ -312,23 +349,21 @@ _SAMPLE_VALUES = {
 
 
 def test_every_sweepable_valve_option_reaches_the_trial():
-    from drake_teleop.cli import valve as valve_command
-    from drake_teleop.sweep.sweep_config import (
-        option_argv,
-        valve_options,
-        valve_parser,
-    )
-
-    options = valve_options()
-    assert set(options) == set(_SAMPLE_VALUES), "list a sample value for each valve option"
-    parser = valve_parser()
-    default = valve_command.experiment_options(parser.parse_args([]))
+    sweepable = set()
+    for dest in OPTIONS:
+        try:
+            grid_key(dest)
+        except SweepSpecError:
+            continue
+        sweepable.add(dest)
+    assert sweepable == set(_SAMPLE_VALUES), "list a sample value for each valve option"
+    default = ValveExperimentConfig()
     for dest, value in _SAMPLE_VALUES.items():
-        args = parser.parse_args(option_argv(dest, value, options[dest]))
-        assert getattr(args, dest) != getattr(parser.parse_args([]), dest), dest
-        assert valve_command.experiment_options(args) != default, (
-            f"{dest} = {value!r} does not change what run_experiment gets"
-        )
+        config = ValveExperimentConfig()
+        grid_key(dest).set(config, value)
+        assert config != default, f"{dest} = {value!r} does not change the trial's config"
+        # The same as the option on the command line.
+        assert config == apply_options(default, {dest: value}), dest
 
 
 def test_a_robot_axis_is_checked_against_every_scene():

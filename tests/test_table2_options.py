@@ -10,17 +10,22 @@ from pydrake.systems.primitives import LogVectorOutput
 from drake_teleop.cli import main as cli
 from drake_teleop.link.reference_hold import LatentReferenceHold
 from drake_teleop.mappings import DirectMapping
+from drake_teleop.tasks.valve.config_checks import validate_config
+from drake_teleop.tasks.valve.experiment_config import (
+    OperatorConfig,
+    SceneChoiceConfig,
+    ValveExperimentConfig,
+    apply_options,
+)
 from drake_teleop.tasks.valve.run_options import (
-    ValveRunOptions,
+    RunConfig,
     check_reference_rate,
     parse_eval_latency,
 )
-from drake_teleop.teleop.bilateral import (
-    MakeBilateralTeleopDiagram,
-    logs_to_dict,
-)
+from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
 from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
 from drake_teleop.teleop.demo import demo_script
+from drake_teleop.teleop.handles import logs_to_dict
 
 
 class _Ramp(LeafSystem):
@@ -147,11 +152,11 @@ def test_eval_latency_takes_effect_through_the_link_layer():
     [
         (["--reference-rate-hz", "300"], "whole number of 1 ms"),
         (["--reference-rate-hz", "0"], "positive"),
-        (["--eval-latency", "soon"], "--eval-latency must be"),
-        (["--eval-latency", "-3"], "--eval-latency must be"),
-        (["--operator", "camera", "--perception-scale", "-1"], "--perception-scale"),
-        (["--local-joint-damping", "-1"], "--local-joint-damping must be finite and >= 0"),
-        (["--local-posture-stiffness", "nan"], "--local-posture-stiffness must be finite"),
+        (["--eval-latency", "soon"], "run.eval_latency: must be none, measured or"),
+        (["--eval-latency", "-3"], "(--eval-latency)"),
+        (["--operator", "camera", "--perception-scale", "-1"], "(--perception-scale)"),
+        (["--local-joint-damping", "-1"], "run.local_joint_damping: must be finite and >= 0"),
+        (["--local-posture-stiffness", "nan"], "run.local_posture_stiffness: must be a finite"),
     ],
 )
 def test_valve_bad_option_values_are_one_line_errors(tmp_path, capsys, args, message):
@@ -171,42 +176,39 @@ def test_bilateral_bad_option_values_are_one_line_errors(tmp_path, capsys, args)
 
 
 def test_controller_options_reach_the_run_options():
-    from drake_teleop.cli import valve as valve_command
-    from drake_teleop.sweep.sweep_config import valve_parser
-
-    parser = valve_parser()
-    default = valve_command.experiment_options(parser.parse_args([]))["options"]
-    assert (default.local_joint_damping, default.local_nullspace_stiffness) == (1.0, 2.0)
-    args = ["--local-joint-damping", "0.3", "--local-posture-stiffness", "0"]
-    opts = valve_command.experiment_options(parser.parse_args(args))["options"]
-    assert (opts.local_joint_damping, opts.local_nullspace_stiffness) == (0.3, 0.0)
+    default = apply_options(ValveExperimentConfig(), {}).run
+    assert (default.local_joint_damping, default.local_posture_stiffness) == (1.0, 2.0)
+    options = {"local_joint_damping": 0.3, "local_posture_stiffness": 0.0}
+    run = apply_options(ValveExperimentConfig(), options).run
+    assert (run.local_joint_damping, run.local_posture_stiffness) == (0.3, 0.0)
 
 
 def test_contact_approximation_reaches_both_plants():
+    import argparse
+
     from drake_teleop.cli import valve as valve_command
-    from drake_teleop.sweep.sweep_config import valve_parser
     from drake_teleop.tasks.valve import fits as valve_mappings
     from drake_teleop.tasks.valve import scene as valve_scene
     from drake_teleop.tasks.valve import trials as valve_trials
     from drake_teleop.tasks.valve.run_options import CONTACT_APPROXIMATIONS
     from drake_teleop.tasks.valve.trial import make_config
-    from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
 
-    parser = valve_parser()
+    parser = argparse.ArgumentParser()
+    valve_command.add_arguments(parser)
     action = next(a for a in parser._actions if a.dest == "contact_approximation")
     assert tuple(action.choices) == CONTACT_APPROXIMATIONS
     args = parser.parse_args(["--contact-approximation", "tamsi"])
-    opts = valve_command.experiment_options(args)["options"]
+    config, _, _ = valve_command.resolve_config(args)
     scene = valve_scene.load_scene("default")
     trial = valve_trials.TrialParams()
     mapping = valve_mappings.direct_mapping(scene)
-    config, _ = make_config(scene, "direct", mapping, trial, options=opts)
-    handles = MakeBilateralTeleopDiagram(config, mapping)
+    bilateral, _ = make_config(scene, "direct", mapping, trial, run=config.run)
+    handles = MakeBilateralTeleopDiagram(bilateral, mapping)
     for side in ("local", "remote"):
         plant = handles.diagram.GetSubsystemByName(f"{side}_plant")
         assert plant.get_discrete_contact_approximation().name == "kTamsi", side
-    with pytest.raises(ValueError, match="--contact-approximation must be one of"):
-        ValveRunOptions(contact_approximation="pgs").validate()
+    with pytest.raises(ValueError, match="run.contact_approximation: must be one of"):
+        validate_config(ValveExperimentConfig(run=RunConfig(contact_approximation="pgs")))
 
 
 def test_option_parsers():
@@ -215,8 +217,8 @@ def test_option_parsers():
     assert parse_eval_latency("5.54") == pytest.approx((0.00554, False))
     assert check_reference_rate(250) == pytest.approx(0.004)
     assert check_reference_rate(1000) == pytest.approx(0.001)
-    with pytest.raises(ValueError, match="operator"):
-        ValveRunOptions(operator="robot").validate()
+    with pytest.raises(ValueError, match="operator.kind"):
+        validate_config(ValveExperimentConfig(operator=OperatorConfig(kind="robot")))
 
 
 def test_force_by_phase_averages_each_labelled_step():
@@ -242,10 +244,12 @@ def test_camera_operator_completes_a_one_valve_direct_trial():
 
     scene = valve_scene.load_scene("default")
     trial = valve_trials.sample_trials(1, 0)[0]
-    ideal, _, _ = run_trial(scene, "direct", trial, valves=[0])
-    metrics, arrays, _ = run_trial(
-        scene, "direct", trial, valves=[0], options=ValveRunOptions(operator="camera")
+    one_valve = ValveExperimentConfig(scene=SceneChoiceConfig(valves=1))
+    ideal, _, _ = run_trial(scene, "direct", trial, one_valve)
+    camera = ValveExperimentConfig(
+        scene=SceneChoiceConfig(valves=1), operator=OperatorConfig(kind="camera")
     )
+    metrics, arrays, _ = run_trial(scene, "direct", trial, camera)
     assert metrics["done"]
     assert metrics["remote_valve_angles_deg"][0] >= 85.0
     cam = metrics["camera"]

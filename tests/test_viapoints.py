@@ -150,10 +150,15 @@ def test_three_point_valves_fit_data():
 def test_remote_hand_passes_the_remote_via_point(method):
     """One valve, then the via-point, then home: when the local hand passes the local
     via-point, the remote end effector passes the remote one within 1 cm."""
+    from drake_teleop.tasks.valve.experiment_config import (
+        SceneChoiceConfig,
+        ValveExperimentConfig,
+    )
     from drake_teleop.tasks.valve.trial import run_trial
 
     scene = valve_scene.load_scene("viapoint")
-    _, arrays, _ = run_trial(scene, method, valve_trials.TrialParams(), valves=[0])
+    config = ValveExperimentConfig(scene=SceneChoiceConfig(valves=1))
+    _, arrays, _ = run_trial(scene, method, valve_trials.TrialParams(), config)
     v = scene.via_points[0]
     d_local = np.linalg.norm(arrays["p_local"] - v.local, axis=1)
     d_remote = np.linalg.norm(arrays["p_remote"] - v.remote, axis=1)

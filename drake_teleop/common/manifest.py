@@ -1,10 +1,12 @@
 """``manifest.json``: what a run folder was made by, enough to make it again.
 
-A manifest holds the full command line, the command's options (every argparse option,
-read generically from the namespace, so new options are recorded without edits here), the
-resolved configuration the command passes in (the scene as loaded, each trial's
-parameters...), the seeds, the versions of Python and the libraries, the git commit when
-the package runs from a checkout, the machine, and the start and end times.
+A manifest holds the full command line, the command's options (the parsed namespace,
+read generically, so new options are recorded without edits here; a command whose
+options default to "not given", as ``valve``'s do, records the ones given), the resolved
+configuration the command passes in (``valve``: its experiment config as YAML and as a
+mapping, the scene as loaded, each trial's parameters), the seeds, the versions of Python
+and the libraries, the git commit when the package runs from a checkout, the machine, and
+the start and end times.
 """
 
 from __future__ import annotations

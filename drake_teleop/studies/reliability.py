@@ -25,6 +25,11 @@ from drake_teleop.link.link_config import (
     OutageConfig,
     SafetyConfig,
 )
+from drake_teleop.tasks.valve.experiment_config import (
+    LinkConfig,
+    SceneChoiceConfig,
+    ValveExperimentConfig,
+)
 
 __all__ = ["OUTAGE", "startup_run", "study_rows", "run_study", "write_report"]
 
@@ -75,16 +80,11 @@ def _valve_row(scene, trial, mapping, info, row) -> dict:
     from drake_teleop.tasks.valve.trial import run_trial
 
     t0 = time.perf_counter()
-    m, a, logs = run_trial(
-        scene,
-        "iterative",
-        trial,
-        mapping=mapping,
-        fit_info=info,
-        valves=[0],
-        channel=row["channel"],
-        feedback=row["feedback"],
+    config = ValveExperimentConfig(
+        scene=SceneChoiceConfig(valves=1),
+        link=LinkConfig(channel=row["channel"], feedback=row["feedback"]),
     )
+    m, a, logs = run_trial(scene, "iterative", trial, config, mapping=mapping, fit_info=info)
     t = a["t"]
     end = t <= m["duration_s"] + 1e-9
     force = np.linalg.norm(a["force"], axis=1)[end]
@@ -138,11 +138,9 @@ def startup_run(mode: str, duration: float = 4.0) -> dict:
     """
     from drake_teleop.mappings import DirectMapping
     from drake_teleop.robots.panda import PANDA_TAU_MAX
-    from drake_teleop.teleop.bilateral import (
-        MakeBilateralTeleopDiagram,
-        logs_to_dict,
-    )
+    from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
     from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
+    from drake_teleop.teleop.handles import logs_to_dict
 
     config = BilateralTeleopConfig()
     config.safety = SafetyConfig(enabled=mode != "none", engage=mode == "engage")

@@ -16,6 +16,7 @@ trials finish and task dependencies give the once-per-variant NN fits.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import os
@@ -28,11 +29,17 @@ from drake_teleop.sweep.results import (
     check_folder,
     write_aggregate,
 )
-from drake_teleop.sweep.sweep_config import (
-    SweepSpec,
-    option_argv,
-    valve_options,
+from drake_teleop.sweep.sweep_config import SweepSpec
+from drake_teleop.tasks.valve import fits as valve_mappings
+from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.experiment import run_experiment
+from drake_teleop.tasks.valve.experiment_config import (
+    IterativeFitConfig,
+    NNFitConfig,
+    fit_overrides,
 )
+from drake_teleop.tasks.valve.trial import fit_scene_mapping
 
 # ----------------------------------------------------------------------------------------
 # Tasks
@@ -45,11 +52,22 @@ def _trial_id(task: dict) -> str:
 
 
 def expand(spec: SweepSpec) -> list[dict]:
-    """The sweep's trials, in a stable order: scene, method, grid point, trial index."""
+    """The sweep's trials, in a stable order: scene, method, grid point, trial index.
+
+    Each task holds its trial's whole ``config``
+    (:class:`~drake_teleop.tasks.valve.experiment_config.ValveExperimentConfig`, the
+    output folder set when it runs) and, in ``fit_options``, its method's fit settings
+    that differ from the defaults.
+    """
     tasks = []
     for scene in spec.scenes:
         for method in spec.methods:
             for point in spec.points(method):
+                config = spec.config(scene, method, point)
+                fit = {
+                    "iterative": fit_overrides(config.fit.iterative, IterativeFitConfig()),
+                    "nn": fit_overrides(config.fit.nn, NNFitConfig()),
+                }
                 for k in range(spec.trials):
                     task = {
                         "sweep": spec.name,
@@ -60,28 +78,16 @@ def expand(spec: SweepSpec) -> list[dict]:
                         "seed": spec.seed,
                         "trials": spec.trials,
                         "valves": spec.valves,
-                        "fit_options": {
-                            method: {n: point[n] for n in spec.fit_keys.get(method, [])}
-                        },
+                        "config": config,
+                        "fit_options": {method: fit[method]} if method in fit else {method: {}},
                     }
                     task["trial_id"] = _trial_id(task)
                     tasks.append(task)
     return tasks
 
 
-def _argv(task: dict) -> list[str]:
-    argv = ["--method", task["method"]]
-    if task["valves"] is not None:
-        argv += ["--valves", str(task["valves"])]
-    options = valve_options()
-    for key, value in task["point"].items():
-        if key in options:
-            argv += option_argv(key, value, options[key])
-    return argv
-
-
 def _fit_key(task: dict) -> str | None:
-    """Tasks with the same key share one NN fit (scene variant and fit options)."""
+    """Tasks with the same key share one NN fit (scene variant and fit settings)."""
     if task["method"] != "nn":
         return None
     key = {k: task[k] for k in ("scene", "trial", "seed", "trials", "fit_options")}
@@ -91,17 +97,10 @@ def _fit_key(task: dict) -> str | None:
 def fit_task(task: dict, cache_dir: str) -> str:
     """Fit (or find in the cache) the NN mapping of ``task``'s scene variant."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from drake_teleop.tasks.valve import fits as valve_mappings
-    from drake_teleop.tasks.valve import scene as valve_scene
-    from drake_teleop.tasks.valve import trials as valve_trials
-
     scene = valve_scene.load_scene(task["scene"])
     tp = valve_trials.sample_trials(task["trials"], task["seed"])[task["trial"]]
-    valve_mappings.fit_mapping(
-        "nn",
-        valve_trials.perturb_scene(scene, tp),
-        cache_dir=Path(cache_dir),
-        nn_settings=task["fit_options"].get("nn"),
+    fit_scene_mapping(
+        task["config"], "nn", valve_trials.perturb_scene(scene, tp), cache_dir=Path(cache_dir)
     )
     return task["trial_id"]
 
@@ -128,26 +127,10 @@ def run_task(task: dict, out: str, cache_dir: str, _fitted=None) -> dict:
         **{f"grid.{k}": _cell(v) for k, v in task["point"].items()},
     }
     try:
-        from drake_teleop.cli import valve as valve_command
-        from drake_teleop.sweep.sweep_config import valve_parser
-        from drake_teleop.tasks.valve import scene as valve_scene
-        from drake_teleop.tasks.valve import trials as valve_trials
-        from drake_teleop.tasks.valve.experiment import run_experiment
-
         row["seed"] = valve_trials.sample_trials(task["trials"], task["seed"])[task["trial"]].seed
-        args = valve_parser().parse_args(_argv(task))
-        summary = run_experiment(
-            valve_scene.load_scene(task["scene"]),
-            [task["method"]],
-            trials=task["trials"],
-            seed=task["seed"],
-            out=folder,
-            trial_indices=[task["trial"]],
-            fit_options=task["fit_options"],
-            plots=False,
-            progress=False,
-            **valve_command.experiment_options(args),
-        )
+        config = copy.deepcopy(task["config"])
+        config.output.out = str(folder)
+        summary = run_experiment(config, trial_indices=[task["trial"]], progress=False)
         (record,) = summary["trials"]
         if record["status"] == "ok":
             row.update(flatten(summary["trial_metrics"][task["method"]][0]))
@@ -260,10 +243,9 @@ def run_sweep(
         first, the gap between the end of that worker's previous trial and the start of
         this one, plus the time from the trial's end to its row reaching the client.
     """
+    # Dask is the sweep's alone; every other command starts without it.
     from distributed import as_completed
     from tqdm import tqdm
-
-    from drake_teleop.tasks.valve import fits as valve_mappings
 
     out = Path(out)
     check_folder(out, spec)
@@ -291,7 +273,7 @@ def run_sweep(
             for task in todo:
                 key = _fit_key(task)
                 dep = None
-                if key is not None and task["point"].get("no_cache") is not True:
+                if key is not None and task["config"].output.use_cache:
                     if key not in fits:
                         fits[key] = client.submit(fit_task, task, cache, key=f"fit-{key[:16]}")
                     dep = fits[key]

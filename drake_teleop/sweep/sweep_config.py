@@ -2,174 +2,166 @@
 
 A spec names the scene(s), the methods, the trials per method and grid point, the seed
 the trials derive from, how many valves to turn, and a grid: a Cartesian product of
-mapping fit parameters (by name) and ``drake-teleop valve`` options (by long name,
-dashes as underscores). :func:`load_sweep_spec` checks all of it and raises
-:class:`SweepSpecError` with one line naming the key, before any trial runs.
+fields of the valve experiment's config
+(:class:`~drake_teleop.tasks.valve.experiment_config.ValveExperimentConfig`), each key a
+path in it (``fit.iterative.mu``, ``link.channel.delay_s``, ``operator.kind``).
+:func:`load_sweep_spec` checks all of it against the config's dataclasses and checks and
+raises :class:`SweepSpecError` with one line naming the key, before any trial runs.
+
+Keys of older specs, the ``drake-teleop valve`` options' long names with underscores and
+the bare names of fit settings, are aliases (:data:`ALIASES`): ``delay_ms`` sets
+``link.channel.delay_s`` (in ms, as the option), ``mu`` sets ``fit.iterative.mu``,
+``position_tolerance`` both fits' tolerance.
 
 The spec is read as plain YAML and checked here rather than with ``yaml_load_typed``: its
-grid holds values of mixed types keyed by names that are only known from the fit
-functions' signatures and the valve command's options.
+grid holds lists of values of mixed types, keyed by paths.
 """
 
 from __future__ import annotations
 
-import argparse
-import inspect
+import copy
+import dataclasses
 import itertools
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import yaml
+
+from drake_teleop.common.config_paths import (
+    leaf_paths,
+    nearest_paths,
+    set_path,
+)
 from drake_teleop.common.errors import InputError
+from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve.config_checks import validate_config
+from drake_teleop.tasks.valve.experiment import load_experiment
+from drake_teleop.tasks.valve.experiment_config import (
+    OPTIONS,
+    IterativeFitConfig,
+    NNFitConfig,
+    OutputConfig,
+    SceneChoiceConfig,
+    ValveExperimentConfig,
+)
 from drake_teleop.tasks.valve.fits import METHODS
 
 #: Top-level keys of a spec and what they hold.
 SPEC_KEYS = ("name", "scene", "methods", "trials", "seed", "valves", "grid")
 
-#: ``valve`` options a grid cannot vary: the spec's top level sets them, or they concern
-#: one interactive run rather than a trial.
-_NOT_SWEEPABLE = {
-    "method": "use the top-level 'methods'",
+#: Config paths (or their prefixes, ending in ``.``) a grid cannot vary: the spec's top
+#: level sets them, or they concern one interactive run rather than a trial.
+_NOT_SWEEPABLE_PATHS = {
+    "methods": "use the top-level 'methods'",
     "trials": "use the top-level 'trials'",
     "seed": "use the top-level 'seed'",
-    "scene": "use the top-level 'scene' (a list sweeps scenes)",
-    "valves": "use the top-level 'valves'",
-    "out": "the sweep writes each trial's folder itself",
-    "force": "the sweep writes each trial's folder itself",
-    "meshcat": "a sweep runs without a viewer",
-    "parallel_sides": "a sweep already keeps every core busy with its workers' trials",
-    "no_plots": "a sweep's trials write no plots",
+    "scene.name": "use the top-level 'scene' (a list sweeps scenes)",
+    "scene.valves": "use the top-level 'valves'",
+    "output.out": "the sweep writes each trial's folder itself",
+    "output.force": "the sweep writes each trial's folder itself",
+    "output.meshcat": "a sweep runs without a viewer",
+    "output.plots": "a sweep's trials write no plots",
+    "run.parallel_sides": "a sweep already keeps every core busy with its workers' trials",
+    "interfaces.": "robots over LCM are one run's hardware, not a study axis",
+}
+
+#: Old keys that name nothing to sweep.
+_NOT_SWEEPABLE_NAMES = {
     "from_manifest": "a sweep reruns through its own results",
-    "local": "robots over LCM are one run's hardware, not a study axis",
-    "remote": "robots over LCM are one run's hardware, not a study axis",
-    "lcm_url": "robots over LCM are one run's hardware, not a study axis",
-    "fake_driver": "robots over LCM are one run's hardware, not a study axis",
+    "config": "a sweep builds each trial's config from its spec",
+    "print_config": "not an option of a trial",
     "help": "not an option",
 }
 
-#: Ranges of the fit parameters (lower, upper, lower open?, upper open?); ``None`` is
-#: unbounded. Names absent here take any value of the default's type.
-_FIT_RANGES = {
-    "mu": (0.0, 1.0, True, True),
-    "beta_position": (0.0, 1.0, True, False),
-    "beta_orientation": (0.0, 1.0, True, False),
-    "position_tolerance": (0.0, None, True, True),
-    "orientation_tolerance": (0.0, None, True, True),
-    "max_kernels": (1, None, False, True),
-    "patience": (1, None, False, True),
-    "coupling_layers": (1, None, False, True),
-    "hidden_units": (1, None, False, True),
-    "jacobian_samples": (1, None, False, True),
-    "max_seconds": (0.0, None, True, True),
-    "max_steps": (1, None, False, True),
-    "coupling_hidden_layers": (1, None, False, True),
-    "orientation_hidden_layers": (1, None, False, True),
-    "orientation_units": (1, None, False, True),
-    "scale_bound": (0.0, None, True, True),
-    "learning_rate": (0.0, None, True, True),
+
+def _fit_aliases() -> dict[str, tuple[str, ...]]:
+    """The bare fit-setting names of older specs: a name both fits have sets both."""
+    names: dict[str, list[str]] = {}
+    for section, cls in (("iterative", IterativeFitConfig), ("nn", NNFitConfig)):
+        for f in dataclasses.fields(cls):
+            if f.name != "seed":  # it would collide with the spec's top-level seed
+                names.setdefault(f.name, []).append(f"fit.{section}.{f.name}")
+    return {name: tuple(paths) for name, paths in names.items()}
+
+
+#: Keys of older specs -> ``(config paths, conversion)``: every ``drake-teleop valve``
+#: option by its long name with underscores (its value as the option takes it:
+#: ``delay_ms`` in ms, ``no_cache: true``), and the fit settings by bare name.
+ALIASES: dict[str, tuple[tuple[str, ...], object]] = {
+    **{name: (paths, None) for name, paths in _fit_aliases().items()},
+    **{dest: (o.paths, o.to_config) for dest, o in OPTIONS.items()},
 }
 
-#: Fit-function arguments that are not parameters of the fit.
-_NOT_FIT_PARAMS = {"cls", "self", "local", "remote", "progress", "callback", "seed"}
+#: Every config path a grid key may name.
+CONFIG_PATHS = leaf_paths(ValveExperimentConfig)
 
 
 class SweepSpecError(InputError):
     """A sweep spec (or a command-line value for it) is malformed: one line, naming it."""
 
 
-def fit_parameters() -> dict[str, dict[str, object]]:
-    """``{method: {parameter: default}}`` of the fit functions a grid can vary.
+@dataclass(frozen=True)
+class GridKey:
+    """What one grid key sets.
 
-    Read from the signatures of ``IterativeMapping.fit`` and ``FlowMapping.fit`` (the NN
-    method), so a new fit option is sweepable without an edit here. The direct baseline
-    has no fit parameters. The NN training seed is not sweepable (it would collide with
-    the spec's ``seed``).
+    Attributes:
+        paths: the config paths it sets.
+        to_config: the spec's value -> the paths' value (an alias's conversion; ``None``:
+            as it is).
     """
-    from drake_teleop.mappings import (
-        FlowMapping,
-        IterativeMapping,
-    )
 
-    out: dict[str, dict[str, object]] = {"direct": {}}
-    for method, fit in (("iterative", IterativeMapping.fit), ("nn", FlowMapping.fit)):
-        out[method] = {
-            name: p.default
-            for name, p in inspect.signature(fit).parameters.items()
-            if name not in _NOT_FIT_PARAMS and p.kind is p.POSITIONAL_OR_KEYWORD
-        }
-    return out
+    paths: tuple[str, ...]
+    to_config: object = None
 
+    def applies_to(self, method: str) -> bool:
+        """Whether the key changes a trial of ``method`` (a fit's settings change only that
+        method's trials)."""
+        for path in self.paths:
+            section = path.split(".")[1] if path.startswith("fit.") else None
+            if section is None or section.split("_")[0] == method:
+                return True
+        return False
 
-class _RaisingParser(argparse.ArgumentParser):
-    """An ``ArgumentParser`` that raises :class:`SweepSpecError` instead of exiting."""
-
-    def error(self, message):  # noqa: D102 - argparse's hook
-        raise SweepSpecError(message)
+    def set(self, config: ValveExperimentConfig, value) -> None:
+        """Sets the key's paths in ``config`` (in place) to ``value``."""
+        v = value if self.to_config is None else self.to_config(value)
+        for path in self.paths:
+            set_path(config, path, copy.deepcopy(v))
 
 
-def valve_parser() -> argparse.ArgumentParser:
-    """The ``drake-teleop valve`` parser, raising instead of exiting on a bad value."""
-    from drake_teleop.cli import valve as valve_command
-
-    parser = _RaisingParser(prog="drake-teleop valve", add_help=False)
-    valve_command.add_arguments(parser)
-    return parser
+def _not_sweepable(path: str) -> str | None:
+    for prefix, why in _NOT_SWEEPABLE_PATHS.items():
+        if path == prefix or (prefix.endswith(".") and path.startswith(prefix)):
+            return why
+    return None
 
 
-def valve_options() -> dict[str, argparse.Action]:
-    """``{dest: action}`` of every sweepable ``drake-teleop valve`` option."""
-    return {
-        a.dest: a
-        for a in valve_parser()._actions
-        if a.option_strings and a.dest not in _NOT_SWEEPABLE
-    }
+def grid_key(key) -> GridKey:
+    """The :class:`GridKey` a spec's grid key names.
 
-
-def option_argv(dest: str, value, action: argparse.Action) -> list[str]:
-    """The command-line words that set the valve option ``dest`` to ``value``."""
-    flag = max(action.option_strings, key=len)
-    if action.nargs == 0:  # store_true / store_false
-        if not isinstance(value, bool):
-            raise SweepSpecError(f"grid: {dest} is a flag; its values must be true or false")
-        return [flag] if value != action.default else []
-    if isinstance(action, argparse._AppendAction):  # repeatable: a list repeats the flag
-        values = value if isinstance(value, list) else [value]
-        return [word for v in values for word in (flag, str(v))]
-    values = value if isinstance(value, list) else [value]
-    if action.nargs is None and isinstance(value, list):
-        raise SweepSpecError(f"grid: {dest} takes one value per grid point, got {value!r}")
-    return [flag, *(str(v) for v in values)]
-
-
-def _check_fit_value(method: str, name: str, value, default) -> None:
-    where = f"grid: {name} (a {method} fit parameter)"
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise SweepSpecError(f"{where} must be true or false, got {value!r}")
-        return
-    if isinstance(default, tuple | list):
-        if (
-            not isinstance(value, list)
-            or len(value) != len(default)
-            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
-        ):
-            raise SweepSpecError(f"{where} must be a list of {len(default)} numbers, got {value!r}")
-        if not all(math.isfinite(v) and v >= 0 for v in value):
-            raise SweepSpecError(f"{where} must be finite and >= 0, got {value!r}")
-        return
-    integer = isinstance(default, int) or (default is None and name in ("max_steps", "patience"))
-    if integer:
-        if not isinstance(value, int) or isinstance(value, bool):
-            raise SweepSpecError(f"{where} must be an integer, got {value!r}")
-    elif not isinstance(value, int | float) or isinstance(value, bool):
-        raise SweepSpecError(f"{where} must be a number, got {value!r}")
-    if not math.isfinite(value):
-        raise SweepSpecError(f"{where} must be finite, got {value!r}")
-    lo, hi, lo_open, hi_open = _FIT_RANGES.get(name, (None, None, True, True))
-    if lo is not None and (value < lo or (lo_open and value == lo)):
-        raise SweepSpecError(f"{where} must be {'>' if lo_open else '>='} {lo}, got {value!r}")
-    if hi is not None and (value > hi or (hi_open and value == hi)):
-        raise SweepSpecError(f"{where} must be {'<' if hi_open else '<='} {hi}, got {value!r}")
+    Raises:
+        SweepSpecError: not a config path or an alias (naming the nearest paths), or a
+            path a sweep cannot vary.
+    """
+    if not isinstance(key, str):
+        raise SweepSpecError(f"grid: key {key!r} must be a config path")
+    if key in _NOT_SWEEPABLE_NAMES:
+        raise SweepSpecError(f"grid: {key} cannot be swept: {_NOT_SWEEPABLE_NAMES[key]}")
+    if key in CONFIG_PATHS:
+        gk = GridKey((key,))
+    elif key in ALIASES:
+        gk = GridKey(*ALIASES[key])
+    else:
+        near = nearest_paths(key, CONFIG_PATHS)
+        raise SweepSpecError(
+            f"grid: unknown key {key!r}: not a path of the valve experiment's config; "
+            f"nearest: {', '.join(near)}"
+        )
+    for path in gk.paths:
+        why = _not_sweepable(path)
+        if why is not None:
+            raise SweepSpecError(f"grid: {key} cannot be swept: {why}")
+    return gk
 
 
 @dataclass
@@ -185,9 +177,9 @@ class SweepSpec:
             ``drake-teleop valve --trials <trials> --seed <seed>`` gives its trial ``k``.
         seed: the seed the trials derive from.
         valves: turn the first ``valves`` valves (``None``: all).
-        grid: ``{key: [values]}``; a key is a fit parameter or a valve option (its dest).
-        fit_keys: ``{method: [grid keys that are its fit parameters]}``.
-        option_keys: the grid keys that are valve options.
+        grid: ``{key: [values]}`` as the spec states it; a key is a config path or an
+            alias (:data:`ALIASES`).
+        keys: ``{key: GridKey}``, what each grid key sets.
     """
 
     name: str
@@ -197,17 +189,30 @@ class SweepSpec:
     seed: int = 0
     valves: int | None = None
     grid: dict[str, list] = field(default_factory=dict)
-    fit_keys: dict[str, list[str]] = field(default_factory=dict)
-    option_keys: list[str] = field(default_factory=list)
+    keys: dict[str, GridKey] = field(default_factory=dict)
 
     def points(self, method: str) -> list[dict]:
         """The grid points ``method`` runs: the product over the keys that apply to it
-        (a fit parameter of another method collapses), in spec order."""
-        keys = [k for k in self.grid if k in self.option_keys or k in self.fit_keys[method]]
+        (a fit setting of another method collapses), in spec order."""
+        keys = [k for k in self.grid if self.keys[k].applies_to(method)]
         return [
             dict(zip(keys, combo, strict=True))
             for combo in itertools.product(*(self.grid[k] for k in keys))
         ]
+
+    def config(self, scene: str, method: str, point: dict) -> ValveExperimentConfig:
+        """The config of ``method``'s trials at grid ``point`` on ``scene`` (no plots;
+        the output folder is the trial's, set when it runs)."""
+        config = ValveExperimentConfig(
+            scene=SceneChoiceConfig(name=scene, valves=self.valves),
+            methods=[method],
+            trials=self.trials,
+            seed=self.seed,
+            output=OutputConfig(plots=False),
+        )
+        for key, value in point.items():
+            self.keys[key].set(config, value)
+        return config
 
     def as_dict(self) -> dict:
         """The spec as its YAML would state it (scenes as resolved)."""
@@ -234,8 +239,6 @@ def check_spec(raw, *, base: Path | None = None, where: str = "sweep spec") -> S
     Raises:
         SweepSpecError: one line naming the first bad key or value.
     """
-    from drake_teleop.tasks.valve import scene as valve_scene
-
     if not isinstance(raw, dict):
         raise SweepSpecError(f"{where}: expected a mapping of keys {list(SPEC_KEYS)}")
     unknown = sorted(set(raw) - set(SPEC_KEYS))
@@ -285,42 +288,22 @@ def check_spec(raw, *, base: Path | None = None, where: str = "sweep spec") -> S
     grid = raw.get("grid") or {}
     if not isinstance(grid, dict):
         raise SweepSpecError(f"grid must be a mapping of key -> list of values, got {grid!r}")
-    fits = fit_parameters()
-    options = valve_options()
-    fit_keys = {m: [] for m in METHODS}
-    option_keys = []
-    parser = valve_parser()
+    keys = {}
     for key, values in grid.items():
-        if not isinstance(key, str):
-            raise SweepSpecError(f"grid: key {key!r} must be a name")
+        gk = grid_key(key)
         if not isinstance(values, list) or not values:
             raise SweepSpecError(f"grid: {key} must be a non-empty list of values, got {values!r}")
-        if key in _NOT_SWEEPABLE:
-            raise SweepSpecError(f"grid: {key} cannot be swept: {_NOT_SWEEPABLE[key]}")
-        owners = [m for m in METHODS if key in fits[m]]
-        if owners:
-            for m in owners:
-                for v in values:
-                    _check_fit_value(m, key, v, fits[m][key])
-                fit_keys[m].append(key)
-        elif key in options:
-            option_keys.append(key)
-            for v in values:
-                argv = option_argv(key, v, options[key])
-                try:
-                    args = parser.parse_args(argv)
-                except SweepSpecError as e:
-                    raise SweepSpecError(f"grid: {key} = {v!r}: {e}") from None
-                _check_valve_args(args, f"grid: {key} = {v!r}")
-        else:
-            known = sorted({k for m in METHODS for k in fits[m]} | set(options))
-            raise SweepSpecError(
-                f"grid: unknown key {key!r}: not a fit parameter or valve option; known: {known}"
-            )
+        for v in values:  # each value alone, for a message that names it
+            config = ValveExperimentConfig()
+            try:
+                gk.set(config, v)
+                validate_config(config)
+            except InputError as e:
+                raise SweepSpecError(f"grid: {key} = {v!r}: {e}") from None
         if len({repr(v) for v in values}) != len(values):
             raise SweepSpecError(f"grid: {key} lists a value twice: {values}")
-    _check_robots_fit_scenes(grid, options, parser, resolved)
-    return SweepSpec(
+        keys[key] = gk
+    spec = SweepSpec(
         name=name,
         scenes=[ref for ref, _ in resolved],
         methods=methods,
@@ -328,39 +311,28 @@ def check_spec(raw, *, base: Path | None = None, where: str = "sweep spec") -> S
         seed=seed,
         valves=valves,
         grid=dict(grid),
-        fit_keys={m: fit_keys[m] for m in METHODS},
-        option_keys=option_keys,
+        keys=keys,
     )
+    _check_points(spec, resolved)
+    return spec
 
 
-def _check_robots_fit_scenes(grid, options, parser, scenes) -> None:
-    """Every scene's grasps lie in the workspace of every robot the grid puts there."""
-    from drake_teleop.cli import valve as valve_command
-    from drake_teleop.tasks.valve import scene as valve_scene
-
-    keys = [k for k in ("local_robot", "remote_robot") if k in grid]
-    if not keys:
-        return
-    for combo in itertools.product(*(grid[k] for k in keys)):
-        argv = [w for k, v in zip(keys, combo, strict=True) for w in option_argv(k, v, options[k])]
-        robots = valve_command.experiment_options(parser.parse_args(argv))["robots"]
-        for ref, scene in scenes:
-            try:
-                valve_scene.check_scene(scene, robots)
-            except valve_scene.SceneError as e:
-                point = dict(zip(keys, combo, strict=True))
-                raise SweepSpecError(f"grid {point}: scene {ref!r}: {e}") from None
-
-
-def _check_valve_args(args: argparse.Namespace, where: str) -> None:
-    """The valve command's own checks of its options, so a sweep refuses what ``valve``
-    would refuse, before any trial runs."""
-    from drake_teleop.cli import valve as valve_command
-
-    try:
-        valve_command.check_options(args)
-    except ValueError as e:
-        raise SweepSpecError(f"{where}: {e}") from None
+def _check_points(spec: SweepSpec, scenes) -> None:
+    """Every grid point's whole config, on every scene: the values together (a loss rate
+    with a burst length) and the robots against the scene."""
+    checked = set()
+    for ref, scene in scenes:
+        for method in spec.methods:
+            for point in spec.points(method):
+                config = spec.config(ref, method, point)
+                key = repr(dataclasses.replace(config, methods=[]))
+                if key in checked:
+                    continue
+                checked.add(key)
+                try:
+                    load_experiment(config, scene)
+                except InputError as e:
+                    raise SweepSpecError(f"grid {point}: scene {ref!r}: {e}") from None
 
 
 def load_sweep_spec(path) -> SweepSpec:
@@ -369,8 +341,6 @@ def load_sweep_spec(path) -> SweepSpec:
     Raises:
         SweepSpecError: unreadable file, not YAML, or a bad key or value (one line).
     """
-    import yaml
-
     path = Path(path)
     if not path.is_file():
         raise SweepSpecError(f"no sweep spec at {path}")
@@ -387,13 +357,13 @@ def load_sweep_spec(path) -> SweepSpec:
 
 
 __all__ = [
+    "ALIASES",
+    "CONFIG_PATHS",
     "SPEC_KEYS",
+    "GridKey",
     "SweepSpec",
     "SweepSpecError",
     "check_spec",
-    "fit_parameters",
+    "grid_key",
     "load_sweep_spec",
-    "option_argv",
-    "valve_options",
-    "valve_parser",
 ]

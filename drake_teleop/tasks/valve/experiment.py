@@ -14,26 +14,36 @@ import traceback
 from pathlib import Path
 
 import numpy as np
+from pydrake.geometry import StartMeshcat
+from tqdm import tqdm
 
 from drake_teleop.common import interrupt
+from drake_teleop.common.errors import InputError
 from drake_teleop.common.io import (
     savez_atomic,
     write_json_atomic,
     write_text_atomic,
 )
-from drake_teleop.tasks.valve import fits as valve_mappings
+from drake_teleop.robots import load_robot
+from drake_teleop.robots.panda import PANDA_ARM_JOINTS
 from drake_teleop.tasks.valve import scene as valve_scene
-from drake_teleop.tasks.valve import script as valve_script
 from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.config_checks import (
+    config_error,
+    validate_config,
+)
+from drake_teleop.tasks.valve.experiment_config import ValveExperimentConfig
 from drake_teleop.tasks.valve.metrics import (
     PAPER_TABLE_II,
     summarize,
 )
-from drake_teleop.tasks.valve.run_options import ValveRunOptions
-from drake_teleop.tasks.valve.trial import run_trial
-from drake_teleop.teleop.bilateral import RobotInterfaceError
+from drake_teleop.tasks.valve.trial import (
+    fit_scene_mapping,
+    run_trial,
+)
+from drake_teleop.teleop.handles import RobotInterfaceError
 
-__all__ = ["TRIAL_STATUSES", "run_experiment", "write_plots"]
+__all__ = ["TRIAL_STATUSES", "load_experiment", "run_experiment", "write_plots"]
 
 #: A trial's ``status`` in summary.json: ``ok`` it ran to the end; ``failed`` it raised
 #: (``error`` holds the one-line message, ``logs/<method>_trial<k>_traceback.txt`` the
@@ -53,47 +63,104 @@ def _machine() -> dict:
     }
 
 
-def run_experiment(
-    scene: valve_scene.ValveSceneConfig,
-    methods,
-    *,
-    trials: int = 2,
-    seed: int = 0,
-    out: Path,
-    valves: list[int] | None = None,
-    meshcat: bool = False,
-    use_cache: bool = True,
-    plots: bool = True,
-    progress: bool = True,
-    operator: valve_script.TaskScriptConfig | None = None,
-    trial_params: list[valve_trials.TrialParams] | None = None,
-    interfaces=None,
-    trial_indices: list[int] | None = None,
-    fit_options: dict | None = None,
+def load_experiment(
+    config: ValveExperimentConfig,
+    scene: valve_scene.ValveSceneConfig | None = None,
     robots: dict | None = None,
-    channel=None,
-    feedback=None,
-    safety=None,
-    options: ValveRunOptions | None = None,
+):
+    """The scene and robots a config names, loaded and checked against each other.
+
+    Args:
+        config: the experiment (checked with :func:`validate_config` first).
+        scene: the scene, if already loaded (a rerun's, as its manifest recorded it);
+            default: ``config.scene.name`` loaded.
+        robots: ``{"local", "remote"}`` robot configs, if already loaded; default: those
+            ``config.robots`` names.
+
+    Returns:
+        ``(scene, robots)``.
+
+    Raises:
+        ConfigError: one line naming the config path (and its option): a bad field, an
+            unknown scene or robot, a robot without a gripper, a robot over LCM that is not
+            a Panda, more valves than the scene has, grasps outside a robot's workspace.
+    """
+    validate_config(config)
+    if robots is None:
+        robots = {}
+        for side in ("local", "remote"):
+            try:
+                robots[side] = load_robot(getattr(config.robots, side))
+            except InputError as e:
+                raise config_error(f"robots.{side}", str(e)) from None
+    for side, robot in robots.items():
+        if robot.gripper == "none":
+            raise config_error(
+                f"robots.{side}", f"the valve task needs a gripper; robot {robot.name!r} has none"
+            )
+        if getattr(config.interfaces, side).is_lcm and tuple(robot.arm_joints) != PANDA_ARM_JOINTS:
+            raise config_error(
+                f"robots.{side}",
+                f"{robot.name}: a side over LCM speaks Drake's Franka driver messages; only a "
+                "Panda can be there",
+            )
+    if scene is None:
+        try:
+            scene = valve_scene.load_scene(config.scene.name)
+        except valve_scene.SceneError as e:
+            raise config_error("scene.name", str(e)) from None
+    try:
+        valve_scene.check_scene(scene, robots)  # against each side's robot's workspace
+    except valve_scene.SceneError as e:
+        raise config_error("scene.name", str(e)) from None
+    n_valves = len(scene.local.valves)
+    if config.scene.valves is not None and not 1 <= config.scene.valves <= n_valves:
+        raise config_error(
+            "scene.valves", f"must be in 1..{n_valves} (the scene has {n_valves} valves)"
+        )
+    if config.run.parallel_sides and (
+        config.output.meshcat or (scene.events and config.methods != ["direct"])
+    ):
+        raise config_error(
+            "run.parallel_sides",
+            "not with --meshcat, nor on a scene whose blocks move (the online re-fit "
+            "watches both sides)",
+        )
+    return scene, robots
+
+
+@dataclasses.dataclass
+class _Run:
+    """What every trial of one :func:`run_experiment` shares beside its config."""
+
+    scene: valve_scene.ValveSceneConfig
+    robots: dict
+    out: Path
+    trials: int
+    bar: object
+    meshcat: object
+
+
+def run_experiment(
+    config: ValveExperimentConfig,
+    *,
+    scene: valve_scene.ValveSceneConfig | None = None,
+    robots: dict | None = None,
+    trial_params: list[valve_trials.TrialParams] | None = None,
+    trial_indices: list[int] | None = None,
+    progress: bool = True,
 ) -> dict:
-    """Run ``trials`` trials of each method and write everything into ``out``.
+    """Run ``config.trials`` trials of each of ``config.methods`` and write everything
+    into ``config.output.out``.
 
-    ``trial_indices`` runs only those of the trials (a sweep runs one trial per task, with
-    the parameters ``valve --trials N --seed S`` gives it); ``fit_options`` maps a method
-    (``"iterative"``, ``"nn"``) to overrides of its fit settings
-    (:func:`~drake_teleop.tasks.valve.fits.fit_mapping`). ``robots`` maps
-    ``"local"`` / ``"remote"`` to a :class:`~drake_teleop.robots.RobotConfig` (default the
-    Panda on both sides); the scene is checked against their workspaces before anything
-    runs.
-
-    ``options`` (reference rate and latency, local damping and posture spring, operator)
-    go to every trial; a non-default one is recorded in the summary as ``options``.
+    The config is checked whole before anything runs (:func:`load_experiment`); the
+    scene and the robots are loaded from it unless given.
 
     Writes ``summary.json``, ``logs/<method>_trial<k>.npz`` (the Drake logs and the
     derived arrays), ``fig6_<method>.png``, ``valve_angles.png``, ``operator_force.png``
-    and, with ``meshcat``, ``replay_<method>.html``; every file atomically.
-    ``interfaces`` (a :class:`~drake_teleop.hardware.options.RobotInterfaces`) puts robots
-    on LCM.
+    (``output.plots``) and, with ``output.meshcat``, ``replay_<method>.html``; every file
+    atomically. Each trial's metrics report its channels' packet counts and largest gap
+    and its ``mapping_faults``.
 
     Trials are independent: one that raises is recorded (status ``failed``, its error and
     traceback) and the others go on. A stop request (:mod:`drake_teleop.common.interrupt`) ends the
@@ -102,37 +169,33 @@ def run_experiment(
     finished trials. See :data:`TRIAL_STATUSES`.
 
     Args:
+        config: the experiment; ``output.out`` must be set.
+        scene: the scene, if already loaded (a rerun's, as recorded).
+        robots: ``{"local", "remote"}`` robot configs, if already loaded.
         trial_params: the trials to run (default: :func:`valve_trials.sample_trials`
-            ``(trials, seed)``); a rerun from a manifest passes the recorded ones.
-
-    ``channel``, ``feedback`` and ``safety`` (the link layer's configs, default ideal)
-    go to every trial; each trial's metrics report its channels' packet counts and
-    largest gap and its ``mapping_faults``.
+            ``(config.trials, config.seed)``); a rerun from a manifest passes the
+            recorded ones.
+        trial_indices: run only those of the trials (a sweep runs one trial per task,
+            with the parameters ``valve --trials N --seed S`` gives it).
+        progress: show a progress bar.
 
     Returns:
         The summary (as written to ``summary.json``).
     """
-    from tqdm import tqdm
-
-    from drake_teleop.robots import load_robot
-
-    robots = {
-        side: (robots or {}).get(side) or load_robot("panda", check=False)
-        for side in ("local", "remote")
-    }
-    valve_scene.check_scene(scene, robots)
-    out = Path(out)
+    scene, robots = load_experiment(config, scene, robots)
+    if not config.output.out:
+        raise config_error("output.out", "run_experiment needs an output folder")
+    out = Path(config.output.out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
     if trial_params is None:
-        trial_params = valve_trials.sample_trials(trials, seed)
+        trial_params = valve_trials.sample_trials(config.trials, config.seed)
     trials = len(trial_params)
     indices = list(range(trials)) if trial_indices is None else sorted(set(trial_indices))
     if any(not 0 <= k < trials for k in indices):
         raise ValueError(f"trial_indices {trial_indices} must lie in 0..{trials - 1}")
+    methods = list(config.methods)
     mc = None
-    if meshcat:
-        from pydrake.geometry import StartMeshcat
-
+    if config.output.meshcat:
         mc = StartMeshcat()
         print(f"Meshcat: {mc.web_url()}")
     per_method: dict[str, list[dict]] = {m: [] for m in methods}
@@ -146,6 +209,7 @@ def run_experiment(
         disable=not progress,
         dynamic_ncols=True,
     )
+    run = _Run(scene=scene, robots=robots, out=out, trials=trials, bar=bar, meshcat=mc)
     t_start = time.perf_counter()
     for method in methods:
         for k in indices:
@@ -156,24 +220,7 @@ def run_experiment(
                 record["status"] = "not_run"
                 continue
             try:
-                result = _one_trial(
-                    scene,
-                    method,
-                    k,
-                    tp,
-                    out,
-                    bar,
-                    trials,
-                    mc,
-                    valves,
-                    operator,
-                    use_cache,
-                    interfaces,
-                    fit_options or {},
-                    robots,
-                    {"channel": channel, "feedback": feedback, "safety": safety},
-                    options,
-                )
+                result = _one_trial(config, run, method, k, tp)
             except RobotInterfaceError:  # a robot over LCM failed: no later trial can run
                 bar.close()
                 raise
@@ -217,62 +264,42 @@ def run_experiment(
                     }
                 )
     counts = {s: sum(r["status"] == s for r in records) for s in TRIAL_STATUSES}
+    n_valves = config.scene.valves
     summary = {
         "complete": counts["ok"] + counts["failed"] == len(records),
         "trial_counts": counts,
         "scene": dataclasses.asdict(scene),
         "robots": {side: robot.name for side, robot in robots.items()},
-        "seed": seed,
+        "seed": config.seed,
         "trials_per_method": trials,
-        "valves": valves if valves is not None else list(range(len(scene.local.valves))),
+        "valves": list(range(n_valves if n_valves is not None else len(scene.local.valves))),
         "total_wall_s": time.perf_counter() - t_start,
-        "interfaces": None if interfaces is None else dataclasses.asdict(interfaces),
+        "interfaces": (
+            dataclasses.asdict(config.interfaces) if config.interfaces.any_lcm else None
+        ),
         "machine": _machine(),
-        "channel": dataclasses.asdict(channel) if channel is not None else None,
-        "feedback": dataclasses.asdict(feedback) if feedback is not None else None,
+        "channel": dataclasses.asdict(config.link.channel),
+        "feedback": dataclasses.asdict(config.link.feedback),
         "paper_table_ii": PAPER_TABLE_II,
         # Methods with at least one finished trial; the others are in "trials".
         "methods": {m: summarize(m, per_method[m]) for m in methods if per_method[m]},
         "trial_metrics": per_method,
         "trials": records,
+        "config": dataclasses.asdict(config),
     }
-    if options is not None and not options.is_default():
-        summary["options"] = dataclasses.asdict(options)
     write_json_atomic(out / "summary.json", summary)
-    if plots and first_arrays:
+    if config.output.plots and first_arrays:
         write_plots(out, scene, first_arrays, mappings)
     return summary
 
 
-def _one_trial(
-    scene,
-    method,
-    k,
-    tp,
-    out,
-    bar,
-    trials,
-    mc,
-    valves,
-    operator,
-    use_cache,
-    interfaces,
-    fit_options,
-    robots,
-    link,
-    options,
-):
+def _one_trial(config: ValveExperimentConfig, run: _Run, method: str, k: int, tp):
     """Fit, simulate and log one trial; ``None`` if a stop request came during the fit."""
-    sc = valve_trials.perturb_scene(scene, tp)
+    sc = valve_trials.perturb_scene(run.scene, tp)
+    bar, trials, out, mc = run.bar, run.trials, run.out, run.meshcat
     bar.set_postfix_str(f"{method} {k + 1}/{trials}: fitting")
     t0 = time.perf_counter()
-    mapping, info = valve_mappings.fit_mapping(
-        method,
-        sc,
-        cache_dir=None if use_cache else False,
-        nn_settings=fit_options.get("nn"),
-        iterative_settings=fit_options.get("iterative"),
-    )
+    mapping, info = fit_scene_mapping(config, method, sc)
     if interrupt.requested():
         return None
     info = {**info, "fit_wall_s": time.perf_counter() - t0}
@@ -288,20 +315,16 @@ def _one_trial(
     if mc is not None:
         mc.Delete()
     metrics, arrays, logs = run_trial(
-        scene,
+        run.scene,
         method,
         tp,
+        config,
+        robots=run.robots,
         mapping=mapping,
         fit_info=info,
-        valves=valves,
-        operator=operator,
         meshcat=mc,
         progress=prog,
         replay_html=out / f"replay_{method}.html" if (mc is not None and k == 0) else None,
-        interfaces=interfaces,
-        robots=robots,
-        **link,
-        options=options,
     )
     metrics["trial_index"] = k
     log_path = out / "logs" / f"{method}_trial{k}.npz"

@@ -358,14 +358,15 @@ class RefitFunction:
         )
 
 
-def refit_function(method: str) -> RefitFunction:
-    """The :class:`RefitFunction` of ``method``."""
-    return RefitFunction(method)
+def refit_function(method: str, settings: dict | None = None) -> RefitFunction:
+    """The :class:`RefitFunction` of ``method``, ``settings`` laid over its defaults."""
+    return RefitFunction(method, tuple((settings or {}).items()))
 
 
-def online_refit(method: str, scene: ValveSceneConfig, mapping):
+def online_refit(method: str, scene: ValveSceneConfig, mapping, settings: dict | None = None):
     """The :class:`~drake_teleop.refit.online_refit.OnlineRefit` of a scene with
-    events: the grasps are estimated, the via-points stay fixed."""
+    events: the grasps are estimated, the via-points stay fixed; ``settings`` override the
+    re-fit's (``ITERATIVE_SETTINGS`` / ``NN_REFIT_SETTINGS``)."""
     from drake_teleop.mappings import Poses
     from drake_teleop.refit.mapping_updater_config import MappingUpdaterConfig
     from drake_teleop.refit.online_refit import OnlineRefit
@@ -382,7 +383,7 @@ def online_refit(method: str, scene: ValveSceneConfig, mapping):
     # process round trip (BENCHMARKS.md).
     updater = MappingUpdaterConfig(worker="process" if method == "nn" else "thread")
     return OnlineRefit(
-        refit_function(method),
+        refit_function(method, settings),
         local,
         remote,
         extra_local=extra_l,

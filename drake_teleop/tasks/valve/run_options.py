@@ -1,19 +1,19 @@
-"""Options of a valve run that depart from the defaults (issue 14's studies).
+"""The ``run`` section of the valve experiment's config: how a trial is simulated.
 
-Typed dataclasses, loadable with ``pydrake.common.yaml.yaml_load_typed``. The defaults
+A typed dataclass, loadable with ``pydrake.common.yaml.yaml_load_typed``. The defaults
 reproduce the standard run exactly (the same diagram, the same logs).
 """
 
 # No `from __future__ import annotations`: yaml_load_typed reads real annotations.
-import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-from drake_teleop.operators.camera_config import CameraOperatorParams
-
-#: ``--operator`` choices: the scripted operator of the standard run, or one who aims
+#: ``operator.kind`` choices: the scripted operator of the standard run, or one who aims
 #: by what it sees (through a camera for the direct baseline).
 OPERATORS = ("ideal", "camera")
+
+#: Drake's discrete contact approximations (MultibodyPlantConfig).
+CONTACT_APPROXIMATIONS = ("sap", "tamsi", "lagged", "similar")
 
 
 def parse_eval_latency(text) -> tuple[float, bool]:
@@ -60,29 +60,23 @@ def check_reference_rate(rate_hz: float, time_step: float = 1e-3) -> float:
     return round(ticks) * time_step
 
 
-#: Drake's discrete contact approximations (MultibodyPlantConfig).
-CONTACT_APPROXIMATIONS = ("sap", "tamsi", "lagged", "similar")
-
-
 @dataclass
-class ValveRunOptions:
-    """What a valve run may change from the standard one.
+class RunConfig:
+    """How the trials of a valve run are simulated (config path ``run``).
 
     Attributes:
         reference_rate_hz: rate of the reference holds (the paper's 100 Hz; 1000
             evaluates both mappings at every 1 ms control tick).
         eval_latency: ``"none"`` (evaluation takes no simulated time, the default),
             ``"measured"`` (each evaluation's wall-clock time) or a latency in ms.
-        local_joint_damping: the local robot's joint damping (Nm s/rad), standing in for
-            the Panda's joint friction; the remote robot keeps its default.
-        local_nullspace_stiffness: the local robot's posture spring (Nm/rad); 0 is off.
-        operator: ``"ideal"`` (the scripted operator who knows the targets) or
-            ``"camera"`` (:class:`~drake_teleop.operators.camera.CameraOperator`).
-        camera: the camera operator's perception and behaviour.
         contact_approximation: the plants' discrete contact solver (``MultibodyPlantConfig``
             ``discrete_contact_approximation``): ``"sap"`` (the default, every reported
             result) or ``"tamsi"``, ``"lagged"``, ``"similar"``. ``tamsi`` is ~30 % faster
             here (BENCHMARKS.md, real-time factor) and changes the contact forces.
+        local_joint_damping: the local robot's joint damping (Nm s/rad), standing in for
+            the Panda's joint friction; the remote robot keeps its default.
+        local_posture_stiffness: the local robot's null-space posture spring toward its
+            start posture (Nm/rad); 0 is off.
         parallel_sides: simulate each side in its own process, the two in lockstep at the
             reference samples (:mod:`~drake_teleop.teleop.split`): the same
             results in less wall time on two free cores (BENCHMARKS.md). Only with
@@ -92,40 +86,16 @@ class ValveRunOptions:
 
     reference_rate_hz: float = 100.0
     eval_latency: str = "none"
-    local_joint_damping: float = 1.0
-    local_nullspace_stiffness: float = 2.0
-    operator: str = "ideal"
-    camera: CameraOperatorParams = field(default_factory=CameraOperatorParams)
     contact_approximation: str = "sap"
+    local_joint_damping: float = 1.0
+    local_posture_stiffness: float = 2.0
     parallel_sides: bool = False
-
-    def validate(self) -> None:
-        """Raises ``ValueError`` naming the first bad option."""
-        check_reference_rate(self.reference_rate_hz)
-        parse_eval_latency(self.eval_latency)
-        for name in ("local_joint_damping", "local_nullspace_stiffness"):
-            v = getattr(self, name)
-            if not math.isfinite(v) or v < 0:
-                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
-        if self.operator not in OPERATORS:
-            raise ValueError(f"--operator must be one of {OPERATORS}, got {self.operator!r}")
-        self.camera.validate()
-        if self.contact_approximation not in CONTACT_APPROXIMATIONS:
-            raise ValueError(
-                f"--contact-approximation must be one of {CONTACT_APPROXIMATIONS}, "
-                f"got {self.contact_approximation!r}"
-            )
-
-    def is_default(self) -> bool:
-        """Whether the results are the standard run's (``parallel_sides`` changes only
-        the wall time)."""
-        return dataclasses.replace(self, parallel_sides=False) == ValveRunOptions()
 
 
 __all__ = [
     "CONTACT_APPROXIMATIONS",
     "OPERATORS",
-    "ValveRunOptions",
+    "RunConfig",
     "check_reference_rate",
     "parse_eval_latency",
 ]

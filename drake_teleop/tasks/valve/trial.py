@@ -16,9 +16,12 @@ too.
 
 from __future__ import annotations
 
+import copy
 import time
 from pathlib import Path
 
+from drake_teleop.hardware.options import RobotInterfaces
+from drake_teleop.robots import load_robot
 from drake_teleop.tasks.valve import fits as valve_mappings
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import script as valve_script
@@ -27,7 +30,14 @@ from drake_teleop.tasks.valve.arrays import (
     force_by_phase,
     trial_arrays,
 )
-from drake_teleop.tasks.valve.run_options import ValveRunOptions
+from drake_teleop.tasks.valve.experiment_config import (
+    FitConfig,
+    InterfacesConfig,
+    IterativeFitConfig,
+    NNFitConfig,
+    ValveExperimentConfig,
+    fit_overrides,
+)
 from drake_teleop.tasks.valve.trial_setup import (
     BLOCK_NAME,
     ReplayExtension,
@@ -40,10 +50,13 @@ from drake_teleop.tasks.valve.trial_sim import (
     TrialRun,
     simulate,
 )
+from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
 
 __all__ = [
     "BLOCK_NAME",
     "ReplayExtension",
+    "apply_interfaces",
+    "fit_scene_mapping",
     "force_by_phase",
     "has_local_valves",
     "make_config",
@@ -53,73 +66,97 @@ __all__ = [
 ]
 
 
+def fit_scene_mapping(
+    config: ValveExperimentConfig, method: str, sc, *, cache_dir: Path | None = None
+):
+    """:func:`~drake_teleop.tasks.valve.fits.fit_mapping` of ``method`` on the (perturbed)
+    scene ``sc`` with the config's fit settings (``fit.iterative``, ``fit.nn``) and cache
+    choice (``output.use_cache``; ``cache_dir`` default
+    :func:`~drake_teleop.tasks.valve.fits.default_cache_dir`)."""
+    return valve_mappings.fit_mapping(
+        method,
+        sc,
+        cache_dir=cache_dir if config.output.use_cache else False,
+        nn_settings=fit_overrides(config.fit.nn, NNFitConfig()),
+        iterative_settings=fit_overrides(config.fit.iterative, IterativeFitConfig()),
+    )
+
+
+def apply_interfaces(interfaces: InterfacesConfig, config) -> dict:
+    """Puts each side's interface into the bilateral ``config`` (in place); returns the
+    keyword arguments of ``MakeBilateralTeleopDiagram`` (the in-process LCMs of fake
+    drivers)."""
+    for side in ("local", "remote"):
+        getattr(config, side).interface = copy.deepcopy(getattr(interfaces, side))
+    if not interfaces.any_lcm:
+        return {}
+    return RobotInterfaces(fake_driver=interfaces.fake_driver).apply(config)
+
+
+def _refit_settings(config: ValveExperimentConfig, method: str) -> dict:
+    if method == "nn":
+        return fit_overrides(config.fit.nn_refit, FitConfig().nn_refit)
+    return fit_overrides(config.fit.iterative_refit, IterativeFitConfig())
+
+
 def run_trial(
     scene: valve_scene.ValveSceneConfig,
     method: str,
     trial: valve_trials.TrialParams,
+    config: ValveExperimentConfig | None = None,
     *,
+    robots: dict | None = None,
     mapping=None,
     fit_info: dict | None = None,
-    valves: list[int] | None = None,
-    operator: valve_script.TaskScriptConfig | None = None,
     meshcat=None,
     t_max: float | None = None,
     progress=None,
-    use_cache: bool = True,
     replay_html: Path | None = None,
-    interfaces=None,
-    robots: dict | None = None,
-    channel=None,
-    feedback=None,
-    safety=None,
     config_hook=None,
-    options: ValveRunOptions | None = None,
 ):
     """One trial of one method.
+
+    What the trial is made of comes from ``config``: the valves to turn
+    (``scene.valves``), the fit settings and cache (when ``mapping`` is not given), the
+    operator (``operator``: its kind, the camera operator's perception, the script's
+    timings), how it is simulated (``run``), the link (``link``) and the robots'
+    interfaces (``interfaces``). Its ``methods``, ``trials``, ``seed``, ``scene.name`` and
+    ``output`` are the experiment's, not read here.
 
     Args:
         scene: the nominal scene (the trial perturbs it).
         method: ``"iterative"``, ``"nn"`` or ``"direct"``.
         trial: what this trial varies.
+        config: the experiment's config (default: the standard run's).
+        robots: ``{"local": RobotConfig, "remote": RobotConfig}`` as loaded (default:
+            ``config.robots`` loaded); the scene is checked against their workspaces
+            first.
         mapping: a mapping fitted on the perturbed scene (fitted here if None).
         fit_info: what the fit reported, stored with the metrics.
-        valves: which valves to turn (default all).
-        operator: the operator's timings (default :class:`valve.OperatorConfig`).
         meshcat: a ``Meshcat`` to draw both worlds in (and record a replay).
         t_max: simulated-time cap (default: the script's total with all time-outs).
         progress: ``callable(sim_time_s, t_max)`` called as the simulation advances.
-        use_cache: read/write the NN mapping cache.
         replay_html: with ``meshcat``, write the self-contained HTML replay here.
-        interfaces: a :class:`~drake_teleop.hardware.options.RobotInterfaces` (robots
-            over LCM); default both simulated.
-        robots: ``{"local": RobotConfig, "remote": RobotConfig}`` (either may be left
-            out: the Panda); the scene is checked against their workspaces first.
-        channel, feedback, safety: the link layer's configs
-            (:mod:`~drake_teleop.link.link_config`; default: ideal channel, ``auto``
-            feedback, the default limits).
         config_hook: ``callable(config)`` that edits the trial's
             ``BilateralTeleopConfig`` before the diagram is built (e.g. another remote
             start).
-        options: reference rate and latency, the local controller's damping and posture
-            spring, and the operator (``"ideal"`` or ``"camera"``; the camera operator's
-            plan has no via-points); default the standard run.
 
     Returns:
         ``(metrics, arrays, logs)``: JSON-ready metrics, the arrays of
         :func:`trial_arrays`, and the raw ``logs_to_dict`` output.
     """
-    from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
-
+    cfg = ValveExperimentConfig() if config is None else config
+    n_valves = cfg.scene.valves
+    valves = None if n_valves is None else list(range(n_valves))
     if method not in valve_mappings.METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {valve_mappings.METHODS}")
-    if robots:
-        valve_scene.check_scene(scene, robots)
+    if robots is None:
+        robots = {side: load_robot(getattr(cfg.robots, side)) for side in ("local", "remote")}
+    valve_scene.check_scene(scene, robots)
     sc = valve_trials.perturb_scene(scene, trial)
     if mapping is None:
         t0 = time.perf_counter()
-        mapping, fit_info = valve_mappings.fit_mapping(
-            method, sc, cache_dir=None if use_cache else False
-        )
+        mapping, fit_info = fit_scene_mapping(cfg, method, sc)
         fit_info = {**fit_info, "fit_wall_s": time.perf_counter() - t0}
     animation, extensions = None, []
     if meshcat is not None:
@@ -127,16 +164,15 @@ def run_trial(
 
         animation = MeshcatAnimation(frames_per_second=25)
         extensions.append(ReplayExtension(animation))
-    opts = ValveRunOptions() if options is None else options
-    config, X_WE0 = make_config(sc, method, mapping, trial, robots=robots, options=opts)
-    camera = opts.operator == "camera"
-    if camera and interfaces is not None and interfaces.any_lcm:
+    config, X_WE0 = make_config(sc, method, mapping, trial, robots=robots, run=cfg.run)
+    camera = cfg.operator.kind == "camera"
+    if camera and cfg.interfaces.any_lcm:
         raise ValueError("the camera operator drives simulated robots only")
     if camera and sc.events:
         raise ValueError("the camera operator does not follow moving blocks (scene events)")
-    for name, value in (("channel", channel), ("feedback", feedback), ("safety", safety)):
-        if value is not None:
-            setattr(config, name, value)
+    for name in ("channel", "feedback", "safety"):
+        setattr(config, name, copy.deepcopy(getattr(cfg.link, name)))
+    robot_kwargs = apply_interfaces(cfg.interfaces, config)
     if config_hook is not None:
         config_hook(config)
     watched = "remote" if (camera and not has_local_valves(method)) else "local"
@@ -145,7 +181,7 @@ def run_trial(
         return valve_script.task_script(
             targets,
             sc,
-            operator=operator,
+            operator=cfg.operator.script,
             speed_scale=trial.operator_speed_scale,
             valves=valves,
             home_X_WE=X_WE0,
@@ -168,13 +204,14 @@ def run_trial(
         t_max = sum(w.duration_s + w.timeout_s for w in script) + 1.0
     make_operator = None
     if camera:
-        make_operator = camera_operator_factory(sc, goals, watched, trial, opts)
+        make_operator = camera_operator_factory(sc, goals, watched, trial, cfg.operator.camera)
         # Corrections and re-grasps take time the scripted plan does not budget.
         t_max = 3.0 * t_max
-    robot_kwargs = {} if interfaces is None else interfaces.apply(config)
     refit = None
     if sc.events and method != "direct":
-        refit = valve_mappings.online_refit(method, sc, mapping)
+        refit = valve_mappings.online_refit(
+            method, sc, mapping, settings=_refit_settings(cfg, method)
+        )
 
     def build(half=None):
         return MakeBilateralTeleopDiagram(
@@ -190,7 +227,7 @@ def run_trial(
         )
 
     split = None
-    if opts.parallel_sides:
+    if cfg.run.parallel_sides:
         # Each side in its own process, in lockstep at the reference samples: the same
         # floats in less wall time on two free cores (scenarios.bilateral_split).
         from drake_teleop.teleop.split_run import ParallelSides

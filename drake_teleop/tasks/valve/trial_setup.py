@@ -17,16 +17,17 @@ import dataclasses
 
 import numpy as np
 
+from drake_teleop.operators.camera_config import CameraOperatorParams
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import script as valve_script
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.run_options import (
-    ValveRunOptions,
+    RunConfig,
     check_reference_rate,
     parse_eval_latency,
 )
-from drake_teleop.teleop.bilateral import SceneExtension
 from drake_teleop.teleop.replay import ReplayRecorder
+from drake_teleop.world.world import SceneExtension
 
 __all__ = [
     "BLOCK_NAME",
@@ -123,7 +124,7 @@ def make_config(
     *,
     log_period: float = 0.01,
     robots: dict | None = None,
-    options: ValveRunOptions | None = None,
+    run: RunConfig | None = None,
 ):
     """The bilateral config of one trial: the robots, the paper's gains, the trial's
     operator, and the scene's block and valves.
@@ -133,8 +134,9 @@ def make_config(
     robot starts at its home posture, the remote one where its end effector is at the
     mapped local start pose (:func:`remote_start_configuration`).
 
-    ``options`` may change the reference rate and latency and the local robot's joint
-    damping and posture spring (the defaults change nothing).
+    ``run`` (the experiment config's ``run`` section) may change the reference rate and
+    latency, the contact solver, and the local robot's joint damping and posture spring
+    (the defaults change nothing).
 
     Each side with valves (both, except the direct baseline's local side:
     :func:`has_local_valves`) gets the block as an obstacle box named
@@ -148,14 +150,10 @@ def make_config(
     from pydrake.math import RollPitchYaw
 
     from drake_teleop.common.pose_config import PoseConfig
-    from drake_teleop.teleop.bilateral import ee_pose
-    from drake_teleop.teleop.bilateral_config import (
-        BilateralTeleopConfig,
-        BoxConfig,
-        GripperConfig,
-        SideConfig,
-        ValveConfig,
-    )
+    from drake_teleop.robots.panda import GripperConfig
+    from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
+    from drake_teleop.world.world import ee_pose
+    from drake_teleop.world.world_config import BoxConfig, SideConfig, ValveConfig
 
     scale = trial.valve_friction_scale
     if not np.isfinite(scale) or scale < 0:
@@ -203,15 +201,14 @@ def make_config(
         log_period=log_period,
         reference_log_period=log_period,
     )
-    opts = ValveRunOptions() if options is None else options
-    opts.validate()
+    opts = RunConfig() if run is None else run
     config.reference_period = check_reference_rate(opts.reference_rate_hz, config.time_step)
     config.reference_latency_s, config.reference_latency_measured = parse_eval_latency(
         opts.eval_latency
     )
     config.local.joint_damping = opts.local_joint_damping
     config.discrete_contact_approximation = opts.contact_approximation
-    config.local.nullspace_stiffness = opts.local_nullspace_stiffness
+    config.local.nullspace_stiffness = opts.local_posture_stiffness
     op = config.operator
     op.stiffness *= trial.operator_stiffness_scale
     op.rot_stiffness *= trial.operator_stiffness_scale
@@ -223,7 +220,7 @@ def make_config(
     return config, X_WE0
 
 
-def camera_operator_factory(sc, goals, watched: str, trial, opts: ValveRunOptions):
+def camera_operator_factory(sc, goals, watched: str, trial, camera: CameraOperatorParams):
     """``make_operator`` for a :class:`CameraOperator` watching side ``watched``.
 
     It sees that side's end effector, finger width and valves; the remote side through
@@ -235,7 +232,7 @@ def camera_operator_factory(sc, goals, watched: str, trial, opts: ValveRunOption
 
     from drake_teleop.operators.camera import CameraOperator
 
-    cam = dataclasses.replace(opts.camera)
+    cam = dataclasses.replace(camera)
     if watched == "local":
         cam.latency_s = 0.0
         cam.error_scale *= cam.local_view_error_scale
