@@ -15,18 +15,16 @@ from drake_teleop.mappings import (
 from drake_teleop.mappings import quaternion as quat
 from drake_teleop.operators.scripted_config import Waypoint
 from drake_teleop.robots.panda import PANDA_TAU_MAX
-from drake_teleop.teleop.bilateral import (
-    MakeBilateralTeleopDiagram,
-    ee_pose,
-    logs_to_dict,
-)
-from drake_teleop.teleop.bilateral_config import (
-    BilateralTeleopConfig,
+from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
+from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
+from drake_teleop.teleop.demo import demo_script
+from drake_teleop.teleop.handles import logs_to_dict
+from drake_teleop.world.world import ee_pose
+from drake_teleop.world.world_config import (
     BoxConfig,
     SideConfig,
     ValveConfig,
 )
-from drake_teleop.teleop.demo import demo_script
 
 IDENTITY = DirectMapping.identity(3)
 
@@ -196,7 +194,7 @@ def test_config_yaml_round_trip_and_validation():
 
 
 def test_valves_and_extensions_are_added_and_logged():
-    from drake_teleop.teleop.bilateral import SceneExtension
+    from drake_teleop.world.world import SceneExtension
 
     calls = []
 
@@ -252,7 +250,7 @@ def test_valves_and_extensions_are_added_and_logged():
 def test_bilateral_command_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
     import json
 
-    from drake_teleop.cli import main
+    from drake_teleop.cli.main import main
 
     out = tmp_path / "run"
     assert main(["bilateral", "--duration", "0.3", "--out", str(out)]) == 0
@@ -317,7 +315,7 @@ def test_every_subsystem_named_ports_exported_rates_and_logged_signals():
 def test_bilateral_command_takes_a_yaml_config_and_a_saved_mapping(tmp_path):
     import json
 
-    from drake_teleop.cli import main
+    from drake_teleop.cli.main import main
 
     config_path = tmp_path / "config.yaml"
     config_path.write_text(yaml_dump_typed(BilateralTeleopConfig(reference_period=0.02)))

@@ -12,12 +12,10 @@ from pydrake.systems.analysis import InitializeParams, Simulator
 
 from drake_teleop.mappings import DirectMapping
 from drake_teleop.mappings import quaternion as quat
-from drake_teleop.teleop.bilateral import (
-    MakeBilateralTeleopDiagram,
-    logs_to_dict,
-)
+from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
 from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
 from drake_teleop.teleop.demo import demo_script
+from drake_teleop.teleop.handles import logs_to_dict
 
 T_END = 1.5
 CHUNK = 0.1

@@ -11,7 +11,7 @@ from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.trial import make_config
 from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
-from drake_teleop.world.world import initial_finger
+from drake_teleop.teleop.sides import initial_finger
 
 
 def _terms(plant, context, arm, frame, x):

@@ -15,16 +15,13 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmInterfaceSystem, LcmSubscriberSystem
 
-from drake_teleop.cli import main
+from drake_teleop.cli.main import main
 from drake_teleop.hardware.options import RobotInterfaces
 from drake_teleop.mappings import DirectMapping
-from drake_teleop.teleop.bilateral import (
-    MakeBilateralTeleopDiagram,
-    RobotInterfaceError,
-    logs_to_dict,
-)
+from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
 from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
 from drake_teleop.teleop.demo import demo_script
+from drake_teleop.teleop.handles import RobotInterfaceError, logs_to_dict
 
 DT = 1e-3
 
@@ -284,7 +281,7 @@ def test_bilateral_command_with_the_fake_driver(tmp_path, capsys):
 
 def test_fake_driver_holds_the_arm_without_commands():
     """No command (or an expired one): gravity compensation and damping, as the driver."""
-    from drake_teleop.hardware.fake_driver import make_fake_driver_diagram
+    from drake_teleop.teleop.sides import make_fake_driver_diagram
 
     config = BilateralTeleopConfig()
     diagram, arm, _lcm = make_fake_driver_diagram(config, "local", lcm_url="memq://")

@@ -1,4 +1,4 @@
-"""Tests of our Panda and valve models (common.models, world.valve_friction)."""
+"""Tests of our Panda and valve models (common.models, world.valve_model, world.valve_friction)."""
 
 from __future__ import annotations
 
@@ -30,15 +30,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from scipy.optimize import brentq
 
 from drake_teleop.common import models
-from drake_teleop.common.models import (
-    VALVE_SDF_URL,
-    ValveParams,
-    add_model_package,
-    add_valve,
-    make_valve_sdf,
-    valve_grasp_pose,
-    valve_pregrasp_pose,
-)
+from drake_teleop.common.models import add_model_package
 from drake_teleop.robots.panda import (
     PANDA_ARM_URL,
     PANDA_FINGER_MAX,
@@ -54,6 +46,14 @@ from drake_teleop.robots.panda import (
 from drake_teleop.world.valve_friction import (
     ValveFriction,
     add_valve_friction,
+)
+from drake_teleop.world.valve_model import (
+    VALVE_SDF_URL,
+    ValveParams,
+    add_valve,
+    make_valve_sdf,
+    valve_grasp_pose,
+    valve_pregrasp_pose,
 )
 
 # Franka's modified Denavit-Hartenberg table (Craig convention), rows (a, d, alpha) for

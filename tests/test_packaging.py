@@ -61,9 +61,9 @@ def test_wheel_holds_package_xml_every_model_file_and_every_module(wheel):
 _CHECK = r"""
 import json, sys
 import drake_teleop, drake_teleop_models
-from drake_teleop import models
+from drake_teleop.common import models
 from drake_teleop.robots import panda
-from drake_teleop.cli import main
+from drake_teleop.cli.main import main
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 

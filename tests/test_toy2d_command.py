@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from test_contract import rotation_angle
 
-from drake_teleop.cli import main
+from drake_teleop.cli.main import main
 from drake_teleop.mappings import load_mapping
 from drake_teleop.tasks.toy2d.scene import toy_poses
 

@@ -224,7 +224,7 @@ def _start_remote_at_mapped_pose(config, mapping) -> None:
 
     from drake_teleop.mappings import quaternion as quat
     from drake_teleop.robots import solve_start_configuration
-    from drake_teleop.teleop.bilateral import ee_pose
+    from drake_teleop.world.world import ee_pose
 
     X_L = ee_pose(config.local)
     p, q = mapping.forward(X_L.translation(), X_L.rotation().ToQuaternion().wxyz())
@@ -256,12 +256,9 @@ def _simulate(args, config, mapping, robot_kwargs, out: Path) -> int:
     from drake_teleop.common import interrupt
     from drake_teleop.common.io import write_json_atomic
     from drake_teleop.common.manifest import Manifest
-    from drake_teleop.teleop.bilateral import (
-        MakeBilateralTeleopDiagram,
-        RobotInterfaceError,
-        logs_to_dict,
-    )
+    from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
     from drake_teleop.teleop.demo import demo_script
+    from drake_teleop.teleop.handles import RobotInterfaceError, logs_to_dict
 
     manifest = Manifest(out, "bilateral", args)
     manifest.record(config={"bilateral_yaml": yaml_dump_typed(config), "mapping": mapping.kind})

@@ -49,9 +49,9 @@ def run(args: argparse.Namespace) -> int:
 
     from drake_teleop.common.config_io import load_typed
     from drake_teleop.common.errors import ConfigError
-    from drake_teleop.hardware.fake_driver import make_fake_driver_diagram
     from drake_teleop.hardware.interface_config import FakeDriverConfig
     from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
+    from drake_teleop.teleop.sides import make_fake_driver_diagram
 
     config = BilateralTeleopConfig()
     if args.config is not None:

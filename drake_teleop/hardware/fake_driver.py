@@ -33,6 +33,7 @@ from drake_teleop.hardware.interface_config import (
     FakeDriverConfig,
     InterfaceConfig,
 )
+from drake_teleop.robots.panda import GripperConfig
 
 # Discrete state of FakePandaArmDriver.
 _LAST_UTIME, _LAST_ARRIVAL, _RECEIVED, _REJECTED = range(4)
@@ -155,7 +156,7 @@ def add_fake_panda_driver(
     *,
     fake: FakeDriverConfig | None = None,
     joint_friction: float = 0.0,
-    gripper=None,
+    gripper: GripperConfig | None = None,
     initial_width: float = 0.08,
     prefix: str = "fake_driver",
 ) -> dict:
@@ -170,7 +171,7 @@ def add_fake_panda_driver(
         fake: expiry and fallback damping.
         joint_friction: viscous friction of the simulated arm's joints (Nm s/rad): the
             side's ``joint_damping``, which an ``lcm`` side's controller leaves out.
-        gripper: the finger PD gains (a ``GripperConfig``); default gains.
+        gripper: the finger PD gains; default :class:`GripperConfig`.
         initial_width: the finger command before any hand command arrives (m).
         prefix: system names' prefix.
 
@@ -234,8 +235,6 @@ def add_fake_panda_driver(
     builder.Connect(sender.get_output_port(), status_pub.get_input_port())
 
     # The hand, as Drake's Franka hand driver: width commands, width status.
-    from drake_teleop.teleop.bilateral_config import GripperConfig
-
     gripper = GripperConfig() if gripper is None else gripper
     grip = add(
         GripperController(kp=gripper.kp, kd=gripper.kd, force_limit=gripper.force_limit),
@@ -286,48 +285,4 @@ def add_fake_panda_driver(
     return systems
 
 
-def make_fake_driver_diagram(config, side: str, *, lcm_url: str = "", fake=None, meshcat=None):
-    """The standalone fake driver: ``side``'s world of ``config`` (a
-    ``BilateralTeleopConfig``: base, start posture, table, obstacles, valves, channels)
-    simulated behind LCM on ``lcm_url``.
-
-    Returns:
-        ``(diagram, arm_driver, lcm)``: the diagram, its :class:`FakePandaArmDriver` and
-        the ``DrakeLcm`` it serves on (keep it alive as long as the diagram).
-    """
-    from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
-    from pydrake.lcm import DrakeLcm
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.lcm import LcmInterfaceSystem
-
-    from drake_teleop.world.valve_friction import add_valve_friction
-    from drake_teleop.world.world import add_world
-
-    builder = DiagramBuilder()
-    plant, scene_graph, panda, valves = add_world(builder, config, side, ())
-    for valve in valves:
-        add_valve_friction(builder, plant, valve)
-    lcm = DrakeLcm(lcm_url)
-    lcm_system = builder.AddSystem(LcmInterfaceSystem(lcm))
-    cfg = getattr(config, side)
-    systems = add_fake_panda_driver(
-        builder,
-        lcm_system,
-        plant,
-        panda,
-        cfg.interface,
-        fake=fake,
-        joint_friction=cfg.joint_damping,
-        gripper=cfg.gripper,
-        initial_width=config.operator.initial_gripper_width,
-    )
-    if meshcat is not None:
-        MeshcatVisualizer.AddToBuilder(
-            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
-        )
-    diagram = builder.Build()
-    diagram.set_name("fake_panda_driver")
-    return diagram, systems["arm_driver"], lcm
-
-
-__all__ = ["FakePandaArmDriver", "add_fake_panda_driver", "make_fake_driver_diagram"]
+__all__ = ["FakePandaArmDriver", "add_fake_panda_driver"]

@@ -254,7 +254,7 @@ def run_session(
         write_json_atomic,
         write_text_atomic,
     )
-    from drake_teleop.teleop.bilateral import logs_to_dict
+    from drake_teleop.teleop.handles import logs_to_dict
 
     out = Path(out)
     (out / "logs").mkdir(parents=True, exist_ok=True)

@@ -16,21 +16,40 @@ without it (``SafetyConfig.enabled = False``) exactly.
 """
 
 from dataclasses import dataclass, field
+from typing import Protocol
 
-from pydrake.systems.primitives import Multiplexer
+from pydrake.systems.primitives import Multiplexer, ZeroOrderHold
 
 from drake_teleop.common.signals import Splitter
 from drake_teleop.control.torque_guard import TorqueGuard
 from drake_teleop.link.channel import CommunicationChannel
 from drake_teleop.link.feedback import DelayAwareFeedback
+from drake_teleop.link.link_config import (
+    ChannelConfig,
+    FeedbackConfig,
+    SafetyConfig,
+)
+from drake_teleop.link.reference_hold import LatentReferenceHold
 from drake_teleop.link.safety import (
     MappingFaultGuard,
     ReferenceSafety,
 )
-from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
 
 #: The three channels, with the random stream each draws from.
 CHANNELS = {"reference": 1, "feedback": 2, "gripper": 3}
+
+
+class LinkSettings(Protocol):
+    """What the link layer reads of the diagram's config (the fields of that name of
+    :class:`~drake_teleop.teleop.bilateral_config.BilateralTeleopConfig`)."""
+
+    time_step: float
+    reference_period: float
+    reference_latency_s: float
+    reference_latency_measured: bool
+    channel: ChannelConfig
+    feedback: FeedbackConfig
+    safety: SafetyConfig
 
 
 @dataclass
@@ -68,7 +87,7 @@ class LinkHandles:
 
 
 def add_torque_guard(
-    builder, config: BilateralTeleopConfig, plant, arm, controller, side, arm_state, torque, add
+    builder, config: LinkSettings, plant, arm, controller, side, arm_state, torque, add
 ):
     """Puts a :class:`TorqueGuard` between ``controller`` and the ``torque`` input port.
 
@@ -100,13 +119,11 @@ def add_torque_guard(
     return guard
 
 
-def latent_hold(config: BilateralTeleopConfig):
+def latent_hold(config: LinkSettings):
     """The :class:`LatentReferenceHold` of ``config``'s evaluation latency, or ``None``
     when evaluation takes no time (the default)."""
     if not (config.reference_latency_measured or config.reference_latency_s > 0):
         return None
-    from drake_teleop.link.reference_hold import LatentReferenceHold
-
     return LatentReferenceHold(
         config.reference_period,
         config.time_step,
@@ -116,7 +133,7 @@ def latent_hold(config: BilateralTeleopConfig):
 
 
 def _channel(
-    config: BilateralTeleopConfig, name: str, size: int, sample_lag: float = 0.0
+    config: LinkSettings, name: str, size: int, sample_lag: float = 0.0
 ) -> CommunicationChannel:
     c = config.channel
     return CommunicationChannel(
@@ -134,7 +151,7 @@ def _channel(
 
 
 def add_reference_paths(
-    builder, config, mappers, controllers, holds, add, sample_lag: float = 0.0
+    builder, config: LinkSettings, mappers, controllers, holds, add, sample_lag: float = 0.0
 ) -> LinkHandles:
     """Wires both reference paths through guards, holds, channels, safety and feedback.
 
@@ -150,8 +167,6 @@ def add_reference_paths(
         The link's handles; the controllers' references are wired, the holds not
         (their outputs are the sent references).
     """
-    from pydrake.systems.primitives import ZeroOrderHold
-
     link = LinkHandles()
     period = config.reference_period
     s = config.safety
@@ -167,7 +182,7 @@ def add_reference_paths(
         sent = {w: guard.GetOutputPort(f"guarded_{w}") for w in ("pose", "velocity")}
         late = latent_hold(config)
         if late is not None:
-            # The mapping's evaluation takes time (issue 14): its result enters the
+            # The mapping's evaluation takes time: its result enters the
             # channel only after that (LatentReferenceHold; default: no latency).
             late = add(late, f"{dst}_reference_latency")
             holds[f"{dst}_reference_latency"] = late
@@ -229,7 +244,13 @@ def add_reference_paths(
 
 
 def add_gripper_channel(
-    builder, config, width_port, destination, link: LinkHandles, add, sample_lag: float = 0.0
+    builder,
+    config: LinkSettings,
+    width_port,
+    destination,
+    link: LinkHandles,
+    add,
+    sample_lag: float = 0.0,
 ):
     """The gripper command's channel, from the command to the remote ``destination``
     (its gripper controller's or LCM hand's width-command input)."""
@@ -252,6 +273,7 @@ def controller_reference_port(link: LinkHandles, side: str, what: str, holds: di
 __all__ = [
     "CHANNELS",
     "LinkHandles",
+    "LinkSettings",
     "add_gripper_channel",
     "add_reference_paths",
     "add_torque_guard",

@@ -15,11 +15,11 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from drake_teleop.common.models import valve_grasp_pose
 from drake_teleop.mappings.poses import Poses
 from drake_teleop.refit.mapping_updater import FitFunction
 from drake_teleop.refit.mapping_updater_config import MappingUpdaterConfig
 from drake_teleop.refit.pose_estimator_config import ObjectPoseEstimatorConfig
+from drake_teleop.world.valve_model import valve_grasp_pose
 
 
 class GraspPoseTruth(LeafSystem):

@@ -10,6 +10,8 @@ from drake_teleop.robots.robot_config import (
     RobotConfig,
     RobotError,
     WorkspaceConfig,
+)
+from drake_teleop.robots.robot_files import (
     load_robot,
     robot_names,
 )

@@ -1,4 +1,5 @@
-"""The Franka Emika Panda: Franka's published numbers and a shortcut to add one.
+"""The Franka Emika Panda: Franka's published numbers, the gains of its hand's finger
+controller (:class:`GripperConfig`) and a shortcut to add one.
 
 The simulation reads the Panda's limits from its model files
 (``models/panda/*.urdf``, through :func:`~drake_teleop.robots.robot_functions.add_robot`);
@@ -13,12 +14,13 @@ z axis. The arm and the hand are separate model instances, so the arm's actuatio
 port has the 7 joint torques and the hand's the 2 finger forces.
 """
 
-from __future__ import annotations
+# No `from __future__ import annotations`: Drake's yaml_load_typed reads real annotations.
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
-from drake_teleop.robots.robot_config import load_robot
+from drake_teleop.robots.robot_files import load_robot
 from drake_teleop.robots.robot_functions import (
     PANDA_HAND_URL,
     RobotHandles,
@@ -52,6 +54,17 @@ PANDA_TCP_OFFSET = 0.1034
 X_HAND_TCP = RigidTransform(np.array([0.0, 0.0, PANDA_TCP_OFFSET]))
 
 
+@dataclass
+class GripperConfig:
+    """PD gains and force limit of the finger controller
+    (:class:`~drake_teleop.control.gripper.GripperController`), for the Panda hand; unused
+    on a side whose robot has no gripper."""
+
+    kp: float = 200.0
+    kd: float = 5.0
+    force_limit: float = PANDA_FINGER_FORCE_MAX
+
+
 def add_panda(
     plant,
     *,
@@ -74,6 +87,7 @@ def add_panda(
 
 
 __all__ = [
+    "GripperConfig",
     "PANDA_ARM_JOINTS",
     "PANDA_ARM_URL",
     "PANDA_FINGER_FORCE_MAX",

@@ -6,22 +6,18 @@ default Cartesian impedance gains and the box (in its base frame) where it grasp
 comfortably. Joint position, velocity and torque limits are *not* here: they are read
 from the model (:func:`drake_teleop.robots.robot_functions.add_robot`).
 
-The shipped robots are ``drake_teleop/robots/<name>.yaml``; :func:`load_robot` takes a
-name or a path to a YAML file of the same schema.
+The shipped robots are ``drake_teleop/robots/<name>.yaml``;
+:func:`~drake_teleop.robots.robot_files.load_robot` takes a name or a path to a YAML file of
+the same schema.
 """
 
 # No `from __future__ import annotations`: Drake's yaml_load_typed reads real annotations.
-import os
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from drake_teleop.common.errors import ConfigError
 from drake_teleop.control.impedance import ImpedanceGains
-
-#: The shipped robot configs live next to this module.
-ROBOT_DIR = Path(__file__).resolve().parent
 
 #: Gripper kinds :func:`~drake_teleop.robots.robot_functions.add_robot` knows.
 GRIPPER_KINDS = ("panda_hand", "none")
@@ -160,57 +156,9 @@ class RobotConfig:
             )
 
 
-def robot_names() -> list[str]:
-    """Names of the robots shipped with the package (``drake_teleop/robots/*.yaml``)."""
-    return sorted(p.stem for p in ROBOT_DIR.glob("*.yaml"))
-
-
-def load_robot(name_or_file: str | os.PathLike, *, check: bool = True) -> RobotConfig:
-    """A shipped robot by name, or a robot YAML file by path.
-
-    Args:
-        name_or_file: ``"panda"``, ``"arm6"``, ... (:func:`robot_names`) or a path.
-        check: also parse the model and check the config against it
-            (:func:`~drake_teleop.robots.robot_kinematics.check_robot`).
-
-    Raises:
-        RobotError: unknown name, missing or unreadable file, wrong schema, a bad field.
-    """
-    s = os.fspath(name_or_file)
-    path = Path(s)
-    if not path.suffix and not path.exists():
-        path = ROBOT_DIR / f"{s}.yaml"
-        if not path.is_file():
-            raise RobotError(
-                f"unknown robot {s!r}; shipped robots: {robot_names()} "
-                "(or give a path to a robot YAML file)"
-            )
-    if not path.is_file():
-        raise RobotError(f"no robot file at {path}")
-    from drake_teleop.common.config_io import load_typed
-
-    # Unknown keys and wrong types (Drake's schema check) and a NaN or inf in any field.
-    config = load_typed(RobotConfig, path, what="robot config", error=RobotError)
-    try:
-        config.validate()
-    except RobotError as e:
-        raise RobotError(f"{path}: {e}") from None
-    if check:
-        from drake_teleop.robots.robot_kinematics import check_robot
-
-        try:
-            check_robot(config)
-        except RobotError as e:
-            raise RobotError(f"{path}: {e}") from None
-    return config
-
-
 __all__ = [
     "GRIPPER_KINDS",
-    "ROBOT_DIR",
     "RobotConfig",
     "RobotError",
     "WorkspaceConfig",
-    "load_robot",
-    "robot_names",
 ]

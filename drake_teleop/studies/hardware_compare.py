@@ -19,12 +19,10 @@ def run_demo(duration: float, lcm_side: str | None) -> tuple[dict, float, float]
     from pydrake.lcm import DrakeLcm
 
     from drake_teleop.mappings import DirectMapping
-    from drake_teleop.teleop.bilateral import (
-        MakeBilateralTeleopDiagram,
-        logs_to_dict,
-    )
+    from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
     from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
     from drake_teleop.teleop.demo import demo_script
+    from drake_teleop.teleop.handles import logs_to_dict
 
     config = BilateralTeleopConfig()
     kwargs = {}

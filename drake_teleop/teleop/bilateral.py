@@ -21,10 +21,10 @@ paths, and the gripper command sent to the remote side, pass a zero-order hold a
                                                                                         |
                         remote plant <--actuation-- remote controller <-- reference ----+
 
-The configs are in :mod:`.bilateral_config`, the handles the builder returns (and its
-loggers) in :mod:`.bilateral_handles`, each side's world, robot, controllers and LCM
-wiring in :mod:`.bilateral_sides` (one side's world in :mod:`.bilateral_world`); this
-module holds the builder (and re-exports those names, where callers import them from).
+The config is in :mod:`.bilateral_config`, the handles the builder returns (and its
+loggers) in :mod:`.handles`, each side's robot, controllers and LCM wiring in
+:mod:`.sides` (one side's world in :mod:`drake_teleop.world.world`); this module holds the
+builder.
 """
 
 from collections.abc import Sequence
@@ -44,6 +44,7 @@ from drake_teleop.link import link_functions as bilateral_link
 from drake_teleop.mappings.base import Mapping
 from drake_teleop.operators.scripted import ScriptedOperator
 from drake_teleop.operators.scripted_config import Waypoint
+from drake_teleop.refit.online_refit import add_online_refit
 from drake_teleop.teleop.bilateral_config import (
     SIDES,
     BilateralTeleopConfig,
@@ -51,15 +52,17 @@ from drake_teleop.teleop.bilateral_config import (
 from drake_teleop.teleop.handles import (
     BilateralTeleopDiagram,
     OperatorWiring,
-    RobotInterfaceError,
-    SceneExtension,
     add_loggers,
-    logs_to_dict,
 )
 from drake_teleop.teleop.mapping_system import PoseMappingSystem
 from drake_teleop.teleop.meshcat_view import place_worlds
 from drake_teleop.teleop.sides import add_sides
-from drake_teleop.world.world import ee_pose
+from drake_teleop.teleop.split import (
+    SAMPLE_LAG,
+    check_half,
+    cut_to_half,
+)
+from drake_teleop.world.world import SceneExtension
 
 
 def MakeBilateralTeleopDiagram(
@@ -139,8 +142,6 @@ def MakeBilateralTeleopDiagram(
         raise ValueError("make_operator needs a simulated local side and no script")
     fake_drivers = tuple(fake_drivers)
     if half is not None:
-        from drake_teleop.teleop.split import check_half
-
         check_half(config, half, script, meshcat, extensions, refit, make_operator)
     for side in SIDES:
         cfg = getattr(config, side)
@@ -184,18 +185,14 @@ def MakeBilateralTeleopDiagram(
         PoseMappingSystem(mapping, direction="backward", mapping_input=online), "backward_mapping"
     )
     if online:
-        from drake_teleop.refit.online_refit import add_online_refit
-
         updater = add_online_refit(builder, refit, plants, valves, mapping, add)
         for mapper in (fwd, bwd):
             builder.Connect(updater.GetOutputPort("mapping"), mapper.GetInputPort("mapping"))
     holds = {}
     period = config.reference_period
     # A half diagram's receivers of the other side's signals sample just after each
-    # sample time, when that side's value has arrived (scenarios.bilateral_split).
-    lag = 0.0
-    if half is not None:
-        from drake_teleop.teleop.split import SAMPLE_LAG as lag
+    # sample time, when that side's value has arrived (teleop.split).
+    lag = 0.0 if half is None else SAMPLE_LAG
     reference_ports = {}  # the held references when the link layer is off
     for mapper, src in ((fwd, "local"), (bwd, "remote")):
         builder.Connect(controllers[src].GetOutputPort("ee_pose"), mapper.GetInputPort("ee_pose"))
@@ -375,20 +372,10 @@ def MakeBilateralTeleopDiagram(
         link=link,
     )
     if half is not None:
-        from drake_teleop.teleop.split import cut_to_half
-
         handles = cut_to_half(builder, handles, half)
     handles.diagram = builder.Build()
     handles.diagram.set_name("bilateral_teleop" if half is None else f"bilateral_teleop_{half}")
     return handles
 
 
-__all__ = [
-    "BilateralTeleopDiagram",
-    "MakeBilateralTeleopDiagram",
-    "RobotInterfaceError",
-    "OperatorWiring",
-    "SceneExtension",
-    "ee_pose",
-    "logs_to_dict",
-]
+__all__ = ["MakeBilateralTeleopDiagram"]

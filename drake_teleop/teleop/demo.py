@@ -6,8 +6,8 @@ from drake_teleop.operators.scripted_config import (
     GRIPPER_OPEN_WIDTH,
     Waypoint,
 )
-from drake_teleop.teleop.bilateral import ee_pose
 from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
+from drake_teleop.world.world import ee_pose
 
 
 def demo_script(

@@ -1,15 +1,15 @@
 """What :func:`~drake_teleop.teleop.bilateral.MakeBilateralTeleopDiagram` returns and
-takes besides the config: the diagram's handles (:class:`BilateralTeleopDiagram`: its
-subsystems, a ready simulator, the logs), the hook to add to each world
-(:class:`SceneExtension`), the operator wiring hook and the error of a robot over LCM;
-and the loggers the builder adds (:func:`add_loggers`), which :func:`logs_to_dict` reads."""
+takes besides the config and the world hook
+(:class:`~drake_teleop.world.world.SceneExtension`): the diagram's handles
+(:class:`BilateralTeleopDiagram`: its subsystems, a ready simulator, the logs), the operator
+wiring hook and the error of a robot over LCM; and the loggers the builder adds
+(:func:`add_loggers`), which :func:`logs_to_dict` reads."""
 
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_teleop.common import interrupt
@@ -19,7 +19,6 @@ from drake_teleop.operators.scripted import ScriptedOperator
 from drake_teleop.teleop.bilateral_config import (
     SIDES,
     BilateralTeleopConfig,
-    SideConfig,
 )
 from drake_teleop.teleop.mapping_system import PoseMappingSystem
 from drake_teleop.teleop.meshcat_view import place_worlds
@@ -35,22 +34,6 @@ class RobotInterfaceError(RuntimeError):
     def __init__(self, message: str, *, at_start: bool = False):
         super().__init__(message)
         self.at_start = at_start
-
-
-class SceneExtension:
-    """A hook to add more to each world (e.g. the valve experiment's replay recorder):
-    subclass and override. Valves belong in :attr:`SideConfig.valves`, not here.
-
-    ``add_to_plant`` runs before the side's plant is finalized, ``connect`` after every
-    standard system of that side is in the builder (add systems, connect them, add
-    loggers to ``loggers``: ``logs_to_dict`` returns them too).
-    """
-
-    def add_to_plant(self, side: str, plant, side_config: SideConfig) -> None:
-        """Add bodies/joints/geometry to ``plant`` (unfinalized)."""
-
-    def connect(self, side: str, builder: DiagramBuilder, plant, loggers: dict) -> None:
-        """Add and connect systems for the finalized ``plant``."""
 
 
 @dataclass
@@ -78,7 +61,7 @@ class BilateralTeleopDiagram:
         scene_graphs: the two SceneGraphs.
         robots: the two robots' handles (:class:`~drake_teleop.robots.RobotHandles`) in
             ``plants`` (an ``lcm`` side without a fake driver: its model plant).
-        valves: per side, the list of :class:`~drake_teleop.common.models.ValveHandles`.
+        valves: per side, the list of :class:`~drake_teleop.world.valve_model.ValveHandles`.
         controllers: the two :class:`CartesianImpedanceController` s.
         grippers: the :class:`GripperController` s, of the sides whose robot has a hand.
         forward_mapping, backward_mapping: the two :class:`PoseMappingSystem` s.
@@ -290,6 +273,5 @@ __all__ = [
     "BilateralTeleopDiagram",
     "OperatorWiring",
     "RobotInterfaceError",
-    "SceneExtension",
     "logs_to_dict",
 ]

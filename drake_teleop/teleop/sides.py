@@ -1,11 +1,15 @@
 """Each side of the bilateral diagram, added to the builder by
 :func:`~drake_teleop.teleop.bilateral.MakeBilateralTeleopDiagram`: its world (or its
 robot over LCM, with a fake driver where asked), the impedance controller on the arm, the
-torque guard and the gripper controller (:func:`add_sides`)."""
+torque guard and the gripper controller (:func:`add_sides`); and one side's world alone
+behind a fake driver (:func:`make_fake_driver_diagram`)."""
 
 from dataclasses import dataclass
 
+from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Role
 from pydrake.lcm import DrakeLcm
+from pydrake.multibody.plant import MultibodyPlantConfig
+from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmInterfaceSystem
 from pydrake.systems.primitives import Adder, PassThrough
 
@@ -15,17 +19,37 @@ from drake_teleop.hardware.fake_driver import add_fake_panda_driver
 from drake_teleop.hardware.lcm_side import add_lcm_side
 from drake_teleop.link import link_functions as bilateral_link
 from drake_teleop.robots.control_plant import make_control_plant
+from drake_teleop.robots.panda import PANDA_FINGER_MAX
 from drake_teleop.teleop.bilateral_config import (
     SIDES,
-    SideConfig,
+    BilateralTeleopConfig,
 )
+from drake_teleop.world.moving_box import BoxPathSource
 from drake_teleop.world.valve_friction import add_valve_friction
-from drake_teleop.world.world import (
-    add_world,
-    initial_finger,
-)
+from drake_teleop.world.world import add_world
+from drake_teleop.world.world_config import SideConfig
 
-__all__ = ["SideSystems", "add_sides"]
+__all__ = [
+    "SideSystems",
+    "add_sides",
+    "initial_finger",
+    "make_fake_driver_diagram",
+    "plant_config",
+]
+
+
+def initial_finger(config: BilateralTeleopConfig) -> float:
+    """Fingers start where the initial gripper command holds them."""
+    return min(max(0.5 * config.operator.initial_gripper_width, 0.0), PANDA_FINGER_MAX)
+
+
+def plant_config(config: BilateralTeleopConfig) -> MultibodyPlantConfig:
+    """The step and contact model of both worlds' plants."""
+    return MultibodyPlantConfig(
+        time_step=config.time_step,
+        discrete_contact_approximation=config.discrete_contact_approximation,
+        contact_model=config.contact_model,
+    )
 
 
 @dataclass
@@ -85,11 +109,16 @@ def add_sides(
         simulated = not cfg.interface.is_lcm or side in fake_drivers
         robot = None
         if simulated:
-            plant, sg, robot, side_valves = add_world(builder, config, side, extensions)
+            plant, sg, robot, side_valves = add_world(
+                builder,
+                plant_config(config),
+                side,
+                cfg,
+                finger=initial_finger(config),
+                extensions=extensions,
+            )
             plants[side], scene_graphs[side] = plant, sg
             for mb in cfg.moving_box:
-                from drake_teleop.world.moving_box import BoxPathSource
-
                 path = add(BoxPathSource(mb), f"{side}_moving_box_path")
                 instance = plant.GetModelInstanceByName(f"{side}_{mb.box.name or 'moving_box'}")
                 builder.Connect(
@@ -217,3 +246,44 @@ def add_sides(
         lcm_sides=lcm_sides,
         lcms=lcms,
     )
+
+
+def make_fake_driver_diagram(
+    config: BilateralTeleopConfig, side: str, *, lcm_url: str = "", fake=None, meshcat=None
+):
+    """The standalone fake driver (``drake-teleop fake-panda-driver``): ``side``'s world of
+    ``config`` (base, start posture, table, obstacles, valves, channels) simulated behind
+    LCM on ``lcm_url``.
+
+    Returns:
+        ``(diagram, arm_driver, lcm)``: the diagram, its
+        :class:`~drake_teleop.hardware.fake_driver.FakePandaArmDriver` and
+        the ``DrakeLcm`` it serves on (keep it alive as long as the diagram).
+    """
+    builder = DiagramBuilder()
+    plant, scene_graph, panda, valves = add_world(
+        builder, plant_config(config), side, getattr(config, side), finger=initial_finger(config)
+    )
+    for valve in valves:
+        add_valve_friction(builder, plant, valve)
+    lcm = DrakeLcm(lcm_url)
+    lcm_system = builder.AddSystem(LcmInterfaceSystem(lcm))
+    cfg = getattr(config, side)
+    systems = add_fake_panda_driver(
+        builder,
+        lcm_system,
+        plant,
+        panda,
+        cfg.interface,
+        fake=fake,
+        joint_friction=cfg.joint_damping,
+        gripper=cfg.gripper,
+        initial_width=config.operator.initial_gripper_width,
+    )
+    if meshcat is not None:
+        MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
+        )
+    diagram = builder.Build()
+    diagram.set_name("fake_panda_driver")
+    return diagram, systems["arm_driver"], lcm

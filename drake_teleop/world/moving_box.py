@@ -1,4 +1,4 @@
-"""A box moving along a prescribed path in a plant, valves riding on it (issue 11).
+"""A box moving along a prescribed path in a plant, valves riding on it.
 
 The box (the valve experiment's block) is a body on three joints, x and y prismatic and z
 revolute, whose axes are those of the box's frame at t = 0 (``C0``); each joint has an
@@ -27,7 +27,7 @@ from pydrake.multibody.tree import (
 )
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from drake_teleop.teleop.bilateral_config import MovingBoxConfig
+from drake_teleop.world.world_config import MovingBoxConfig
 
 
 def path_keyframes(mb: MovingBoxConfig) -> list[tuple[float, float, np.ndarray, np.ndarray]]:

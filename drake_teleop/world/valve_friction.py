@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer, Multiplexer
 
-from drake_teleop.common.models import (
+from drake_teleop.world.valve_model import (
     ValveHandles,
     ValveParams,
 )
@@ -18,7 +18,7 @@ class ValveFriction(LeafSystem):
 
     ``tau_i = -tau_c tanh(omega_i / omega_s) - b_v omega_i`` with ``tau_c``
     (``friction_torque``), ``omega_s`` (``friction_speed``) and ``b_v`` (``viscous``) from
-    each valve's :class:`~drake_teleop.common.models.ValveParams`. The joint's own damping is in
+    each valve's :class:`~drake_teleop.world.valve_model.ValveParams`. The joint's own damping is in
     the model, not here. Drake applies actuation explicitly (from the state at the start of
     a step), so the law's slope at rest, ``tau_c / omega_s + b_v``, must stay below
     ``I / time_step`` (I the valve's inertia about its axis) or the free valve chatters;
@@ -113,7 +113,7 @@ class ValveFriction(LeafSystem):
 
 def add_valve_friction(builder: DiagramBuilder, plant, valves) -> ValveFriction:
     """Adds one :class:`ValveFriction` for ``valves`` (one or a list of
-    :class:`~drake_teleop.common.models.ValveHandles` of ``plant``) and wires it: each valve's
+    :class:`~drake_teleop.world.valve_model.ValveHandles` of ``plant``) and wires it: each valve's
     state in, its torque out to its actuation port.
 
     One valve: the system is named ``"<model instance name>_friction"`` and takes the

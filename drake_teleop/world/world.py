@@ -1,5 +1,6 @@
 """One side's world of the bilateral diagram: a plant with its robot, table, boxes, valves
-(on a moving block where a scene moves one), finalized; and a side's end-effector pose."""
+(on a moving block where a scene moves one), finalized; the hook that adds more to it
+(:class:`SceneExtension`); and a side's end-effector pose."""
 
 from collections.abc import Sequence
 
@@ -7,19 +8,35 @@ import numpy as np
 from pydrake.geometry import Box, CollisionFilterDeclaration, GeometrySet
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlantConfig
+from pydrake.systems.framework import DiagramBuilder
 
-from drake_teleop.common.models import add_valve
 from drake_teleop.robots import (
     add_robot,
     end_effector_pose,
 )
-from drake_teleop.robots.panda import PANDA_FINGER_MAX
-from drake_teleop.teleop.bilateral_config import (
-    BilateralTeleopConfig,
+from drake_teleop.world.moving_box import add_moving_box
+from drake_teleop.world.valve_model import add_valve
+from drake_teleop.world.world_config import (
     BoxConfig,
     SideConfig,
 )
-from drake_teleop.teleop.handles import SceneExtension
+
+
+class SceneExtension:
+    """A hook to add more to each world (e.g. the valve experiment's replay recorder):
+    subclass and override. Valves belong in :attr:`SideConfig.valves`, not here.
+
+    ``add_to_plant`` runs before the side's plant is finalized (:func:`add_world`),
+    ``connect`` after every standard system of that side is in the builder (add systems,
+    connect them, add loggers to ``loggers``: the bilateral diagram's ``logs_to_dict``
+    returns them too).
+    """
+
+    def add_to_plant(self, side: str, plant, side_config: SideConfig) -> None:
+        """Add bodies/joints/geometry to ``plant`` (unfinalized)."""
+
+    def connect(self, side: str, builder: DiagramBuilder, plant, loggers: dict) -> None:
+        """Add and connect systems for the finalized ``plant``."""
 
 
 def _box_geometry(plant, box: BoxConfig, name: str):
@@ -32,26 +49,36 @@ def _box_geometry(plant, box: BoxConfig, name: str):
     return geometry_id
 
 
-def initial_finger(config: BilateralTeleopConfig) -> float:
-    """Fingers start where the initial gripper command holds them."""
-    return min(max(0.5 * config.operator.initial_gripper_width, 0.0), PANDA_FINGER_MAX)
-
-
 def add_world(
-    builder, config: BilateralTeleopConfig, side: str, extensions: Sequence[SceneExtension]
+    builder,
+    plant_config: MultibodyPlantConfig,
+    side: str,
+    cfg: SideConfig,
+    *,
+    finger: float,
+    extensions: Sequence[SceneExtension] = (),
 ):
-    cfg: SideConfig = getattr(config, side)
-    plant_config = MultibodyPlantConfig(
-        time_step=config.time_step,
-        discrete_contact_approximation=config.discrete_contact_approximation,
-        contact_model=config.contact_model,
-    )
+    """Adds ``side``'s world (a plant and scene graph named ``<side>_plant`` and
+    ``<side>_scene_graph``) to ``builder`` and finalizes the plant.
+
+    Args:
+        plant_config: the plant's step and contact model.
+        side: ``"local"`` or ``"remote"``, the prefix of the plant's model instances.
+        cfg: the side: its robot at its base and start posture, table, boxes, valves and
+            moving block.
+        finger: each finger's start position (m), for a robot with a hand.
+        extensions: each one's ``add_to_plant`` runs before the plant is finalized.
+
+    Returns:
+        ``(plant, scene_graph, robot, valves)``: the robot's
+        :class:`~drake_teleop.robots.RobotHandles` and the valves'
+        :class:`~drake_teleop.world.valve_model.ValveHandles`.
+    """
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     plant.set_name(f"{side}_plant")
     scene_graph.set_name(f"{side}_scene_graph")
     q0 = cfg.initial_q()
     if cfg.robot.gripper == "panda_hand":
-        finger = initial_finger(config)
         q0 += [finger, finger]
     robot = add_robot(plant, cfg.robot, name_prefix=side, X_WB=cfg.base.transform(), q0=q0)
     boxes = []
@@ -61,8 +88,6 @@ def add_world(
         boxes.append(_box_geometry(plant, box, box.name or f"box{i}"))
     moving = None
     if cfg.moving_box:
-        from drake_teleop.world.moving_box import add_moving_box
-
         mb = cfg.moving_box[0]
         moving = add_moving_box(plant, mb, f"{side}_{mb.box.name or 'moving_box'}")
         # It slides over the table and the fixed boxes: no friction from them.
@@ -112,4 +137,4 @@ def ee_pose(side_config: SideConfig) -> RigidTransform:
     )
 
 
-__all__ = ["add_world", "ee_pose", "initial_finger"]
+__all__ = ["SceneExtension", "add_world", "ee_pose"]

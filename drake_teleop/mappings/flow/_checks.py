@@ -34,10 +34,11 @@ def check_fit_arguments(
     scale_bound,
     learning_rate,
     initial,
+    flow_class: type,
 ) -> None:
-    """Raise :class:`MappingInputError` naming the first bad argument of a flow fit."""
-    from drake_teleop.mappings.flow.mapping import FlowMapping
-
+    """Raise :class:`MappingInputError` naming the first bad argument of a flow fit
+    (``flow_class``: the :class:`~drake_teleop.mappings.flow.mapping.FlowMapping` class,
+    which ``initial`` must be an instance of)."""
     check_fit_data(local, remote)
     for name, v, lo in (
         ("coupling_layers", coupling_layers, 1),
@@ -68,7 +69,7 @@ def check_fit_arguments(
         if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
             raise MappingInputError(f"{name} must be a positive finite number, got {v!r}")
     if initial is not None:
-        if not isinstance(initial, FlowMapping) or initial.dim != local.dim:
+        if not isinstance(initial, flow_class) or initial.dim != local.dim:
             raise MappingInputError(f"initial must be a {local.dim}D FlowMapping, got {initial!r}")
         shapes = [W.shape for layers in initial._couplings for W, _ in layers]
         want = (

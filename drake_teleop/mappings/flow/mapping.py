@@ -389,7 +389,9 @@ class FlowMapping(Mapping):
             scale_bound=scale_bound,
             learning_rate=learning_rate,
             initial=initial,
+            flow_class=FlowMapping,
         )
+        # Deferred: the training imports torch, which loading or evaluating never needs.
         from drake_teleop.mappings.flow._train import train
 
         return train(

@@ -98,8 +98,6 @@ def check_scene(scene: ValveSceneConfig, robots: dict | None = None) -> None:
 
 
 def _check_events(scene: ValveSceneConfig, robots: dict) -> None:
-    from drake_teleop.teleop.bilateral_config import _validate_moving_box
-
     for i, e in enumerate(scene.events):
         if e.side not in ("local", "remote"):
             raise SceneError(f"events[{i}].side must be 'local' or 'remote'; got {e.side!r}")
@@ -116,7 +114,7 @@ def _check_events(scene: ValveSceneConfig, robots: dict) -> None:
         if mb is None:
             continue
         try:
-            _validate_moving_box(mb, f"{side} block")
+            mb.validate(f"{side} block")
         except ValueError as e:
             raise SceneError(f"events: {e}") from None
         X_WB = getattr(scene, side).base.transform()

@@ -12,8 +12,8 @@ frame at a grasp.
 from dataclasses import dataclass, field
 
 from drake_teleop.common.errors import InputError
-from drake_teleop.common.models import ValveParams
 from drake_teleop.common.pose_config import PoseConfig
+from drake_teleop.world.valve_model import ValveParams
 
 __all__ = [
     "FIT_POINTS",
@@ -119,8 +119,9 @@ class ValveSceneConfig:
         remote: the side the remote robot works on.
         turn_deg: how far the operator turns each valve (about its +z axis).
         pregrasp_distance: stand-off along the valve axis before approaching (m).
-        valve: the valves' size, dynamics and friction (``drake_teleop.common.models.ValveParams``;
-            its ``handle_height`` is where the fingers close).
+        valve: the valves' size, dynamics and friction
+            (``drake_teleop.world.valve_model.ValveParams``; its ``handle_height`` is where
+            the fingers close).
         via_points: orientation-free points added to the fit (and to the operator's path).
         fit_points: one of :data:`FIT_POINTS`: which points describe each valve in the fit.
         events: blocks that move during the task (:class:`SceneEventConfig`); a side's

@@ -7,13 +7,19 @@ Frames as in :mod:`~drake_teleop.tasks.valve.scene_config`: ``W`` a side's world
 
 import numpy as np
 
-from drake_teleop.common.models import valve_grasp_pose
 from drake_teleop.common.pose_config import PoseConfig
 from drake_teleop.mappings import quaternion as quat
 from drake_teleop.mappings.poses import Poses
 from drake_teleop.tasks.valve.scene_config import (
     ValveSceneConfig,
     ValveSideConfig,
+)
+from drake_teleop.world.moving_box import box_transform
+from drake_teleop.world.valve_model import valve_grasp_pose
+from drake_teleop.world.world_config import (
+    BoxConfig,
+    BoxMoveConfig,
+    MovingBoxConfig,
 )
 
 __all__ = [
@@ -31,14 +37,8 @@ __all__ = [
 
 
 def moving_box_config(scene: ValveSceneConfig, side: str):
-    """The :class:`~drake_teleop.teleop.bilateral_config.MovingBoxConfig` of ``side``'s
+    """The :class:`~drake_teleop.world.world_config.MovingBoxConfig` of ``side``'s
     block (its events as moves, in time order), or ``None`` without events."""
-    from drake_teleop.teleop.bilateral_config import (
-        BoxConfig,
-        BoxMoveConfig,
-        MovingBoxConfig,
-    )
-
     events = sorted((e for e in scene.events if e.side == side), key=lambda e: e.time_s)
     if not events:
         return None
@@ -61,8 +61,6 @@ def block_transform(scene: ValveSceneConfig, side: str, t: float | None = None):
     mb = None if t is None else moving_box_config(scene, side)
     if mb is None:
         return _side(scene, side).block.transform()
-    from drake_teleop.world.moving_box import box_transform
-
     return box_transform(mb, t)
 
 
@@ -93,7 +91,8 @@ def grasp_transforms(
     as at time ``t``, ``None``: at the start).
 
     The tool centre point on the valve axis at the bar's centre, the tool pointing into the
-    valve and the fingers closing across the bar (``drake_teleop.common.models.valve_grasp_pose``).
+    valve and the fingers closing across the bar
+    (``drake_teleop.world.valve_model.valve_grasp_pose``).
     """
     return [
         valve_grasp_pose(X_WV, scene.valve, angle_rad) for X_WV in valve_transforms(scene, side, t)

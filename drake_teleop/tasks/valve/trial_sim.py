@@ -59,7 +59,7 @@ def simulate(run: TrialRun, handles, sim, advance, split):
             run's :meth:`ParallelSides.advance_to`).
         split: the :class:`ParallelSides` of a split run, or ``None``.
     """
-    from drake_teleop.teleop.bilateral import logs_to_dict
+    from drake_teleop.teleop.handles import logs_to_dict
 
     sc, method, trial, mapping, fit_info = run.sc, run.method, run.trial, run.mapping, run.fit_info
     valves, goals, t_max, progress, camera = (
