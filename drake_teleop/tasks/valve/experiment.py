@@ -1,7 +1,10 @@
 """The valve experiment: methods x trials, and what a run writes.
 
-:func:`run_experiment` runs :func:`~drake_teleop.tasks.valve.trial.run_trial` for each
-method and trial and writes ``summary.json``, the logs (``.npz``) and the figures.
+:func:`run_experiment` runs the experiment a
+:class:`~drake_teleop.tasks.valve.experiment_config.ValveExperimentConfig` describes:
+:func:`~drake_teleop.tasks.valve.trial.run_trial` for each method and trial, then
+``summary.json``, the logs (``.npz``) and the figures. :func:`load_experiment` loads and
+checks what the config names (scene, robots) before anything runs.
 """
 
 from __future__ import annotations
