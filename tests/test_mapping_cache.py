@@ -122,13 +122,14 @@ def test_a_foreign_file_is_rejected(trained, tmp_path):
 
 def test_a_stale_entry_from_other_training_code_is_retrained(trained, tmp_path, monkeypatch):
     cache, old = _copy(trained, tmp_path)
-    monkeypatch.setattr(flow, "TRAINING_VERSION", flow.TRAINING_VERSION + 1)
+    # The cache reads the training code's version where it imported it.
+    monkeypatch.setattr(vm, "TRAINING_VERSION", flow.TRAINING_VERSION + 1)
     m, info, warned = _fit(cache)
     assert len(warned) == 1 and "stale" in warned[0] and str(old) in warned[0]
     assert not info["cached"] and info["path"] != str(old)
     assert not old.exists()  # replaced by the new version's entry
     new = load_mapping(info["path"])
-    assert new.fit_report.extra["cache"]["versions"]["training"] == flow.TRAINING_VERSION
+    assert new.fit_report.extra["cache"]["versions"]["training"] == vm.TRAINING_VERSION
     # and the new entry is reused by the new version without a warning
     _, info2, warned2 = _fit(cache)
     assert info2["cached"] and not warned2

@@ -26,7 +26,7 @@ PAGES = {
 
 def _options(command: str) -> set[str]:
     parser = argparse.ArgumentParser()
-    importlib.import_module(COMMANDS[command]).add_arguments(parser)
+    importlib.import_module(COMMANDS[command].module).add_arguments(parser)
     return {s for a in parser._actions for s in a.option_strings}
 
 

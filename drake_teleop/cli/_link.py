@@ -4,6 +4,13 @@ from __future__ import annotations
 
 import argparse
 
+from drake_teleop.link.link_config import (
+    FEEDBACK_MODES,
+    ChannelConfig,
+    FeedbackConfig,
+    OutageConfig,
+)
+
 
 def add_link_arguments(parser: argparse.ArgumentParser) -> None:
     """``--delay-ms``, ``--jitter-ms``, ``--loss``, ``--burst``, ``--outage``, ``--feedback``."""
@@ -46,13 +53,6 @@ def link_configs(args: argparse.Namespace):
     Raises:
         ValueError: a bad option value, with a one-line message naming the option.
     """
-    from drake_teleop.link.link_config import (
-        FEEDBACK_MODES,
-        ChannelConfig,
-        FeedbackConfig,
-        OutageConfig,
-    )
-
     outages = []
     for text in args.outage:
         try:

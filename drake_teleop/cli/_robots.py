@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from drake_teleop.robots import load_robot
+
 
 def add_robot_arguments(parser: argparse.ArgumentParser, *, default: str | None) -> None:
     """Adds ``--local-robot NAME|FILE`` and ``--remote-robot NAME|FILE``."""
@@ -25,8 +27,6 @@ def load_side_robots(args: argparse.Namespace) -> dict:
     Raises:
         RobotError: an unknown name or a bad file (one line, naming it).
     """
-    from drake_teleop.robots import load_robot
-
     robots = {}
     for side in ("local", "remote"):
         name = getattr(args, f"{side}_robot")

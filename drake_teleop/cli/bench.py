@@ -14,8 +14,10 @@ import sys
 import time
 
 from drake_teleop.cli._options import positive_int
-
-HELP = "time the iterative mapping on the 2D toy scene against the paper's Table I"
+from drake_teleop.cli.main import main as cli_main
+from drake_teleop.mappings import IterativeMapping
+from drake_teleop.mappings import quaternion as quat
+from drake_teleop.tasks.toy2d.scene import toy_poses
 
 #: The paper's Table I, iterative column, keyed by N_s: train s, forward/backward/velocity ms.
 PAPER_ITERATIVE = {
@@ -73,8 +75,6 @@ def _query_poses(local, n: int, seed: int):
     """Single poses near the objects and across the workspace, where the kernels act."""
     import numpy as np
 
-    from drake_teleop.mappings import quaternion as quat
-
     rng = np.random.default_rng(seed)
     idx = rng.integers(0, len(local), n)
     p = local.positions[idx] + rng.normal(scale=0.05, size=(n, 2))
@@ -88,9 +88,6 @@ def _query_poses(local, n: int, seed: int):
 def bench_iterative(ns_list, repeats: int, train_repeats: int, out=None) -> list[dict]:
     """Fit and time the iterative mapping for each ``N_s``; returns one row per ``N_s``."""
     import warnings
-
-    from drake_teleop.mappings import IterativeMapping
-    from drake_teleop.tasks.toy2d.scene import toy_poses
 
     out = sys.stdout if out is None else out
     # Numba compiles (or loads its on-disk cache) on the first call of each function: time
@@ -258,8 +255,6 @@ def run(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     """``python -m drake_teleop.cli.bench ...``: the same as ``drake-teleop bench ...``
     (bad options are one line and exit status 2)."""
-    from drake_teleop.cli import main as cli_main
-
     return cli_main(["bench", *(sys.argv[1:] if argv is None else argv)])
 
 

@@ -17,17 +17,29 @@ from drake_teleop.cli._robots import (
     add_robot_arguments,
     load_side_robots,
 )
+from drake_teleop.common import interrupt
+from drake_teleop.common.config_io import load_typed
 from drake_teleop.common.errors import (
     EXIT_INTERRUPTED,
     EXIT_OK,
+    ConfigError,
     InputError,
 )
+from drake_teleop.common.io import save_figure_atomic, write_json_atomic
+from drake_teleop.common.manifest import Manifest
 from drake_teleop.hardware.options import (
     add_interface_arguments,
     interfaces_from_args,
 )
-
-HELP = "simulate the bilateral teleoperation loop (two robots, scripted operator) and time it"
+from drake_teleop.mappings import DirectMapping, MappingFileError, load_mapping
+from drake_teleop.mappings import quaternion as quat
+from drake_teleop.robots import solve_start_configuration
+from drake_teleop.tasks.valve.run_options import check_reference_rate, parse_eval_latency
+from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
+from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
+from drake_teleop.teleop.demo import demo_script
+from drake_teleop.teleop.handles import RobotInterfaceError, logs_to_dict
+from drake_teleop.world.world import ee_pose
 
 EPILOG = (
     "exit status: 0 the run finished; 1 a robot over LCM stopped mid-run; 2 bad input (one "
@@ -109,8 +121,6 @@ def _plots(logs: dict, out: Path) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from drake_teleop.common.io import save_figure_atomic
-
     fig = plt.figure(figsize=(11, 4.5))
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     for side, color in (("local", "tab:blue"), ("remote", "tab:orange")):
@@ -151,15 +161,6 @@ def _plots(logs: dict, out: Path) -> None:
 
 def _load_inputs(args: argparse.Namespace):
     """The config and the mapping the options name (one-line errors, before any work)."""
-    from drake_teleop.common.config_io import load_typed
-    from drake_teleop.common.errors import ConfigError
-    from drake_teleop.mappings import (
-        DirectMapping,
-        MappingFileError,
-        load_mapping,
-    )
-    from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
-
     config = BilateralTeleopConfig()
     if args.config is not None:
         config = load_typed(BilateralTeleopConfig, args.config, what="bilateral config")
@@ -172,11 +173,6 @@ def _load_inputs(args: argparse.Namespace):
         if robot != side_config.robot:
             side_config.robot = robot
             side_config.q0 = []  # the new robot's home posture
-    from drake_teleop.tasks.valve.run_options import (
-        check_reference_rate,
-        parse_eval_latency,
-    )
-
     try:
         if args.reference_rate_hz is not None:
             config.reference_period = check_reference_rate(args.reference_rate_hz, config.time_step)
@@ -222,10 +218,6 @@ def _start_remote_at_mapped_pose(config, mapping) -> None:
     import numpy as np
     from pydrake.math import RigidTransform, RotationMatrix
 
-    from drake_teleop.mappings import quaternion as quat
-    from drake_teleop.robots import solve_start_configuration
-    from drake_teleop.world.world import ee_pose
-
     X_L = ee_pose(config.local)
     p, q = mapping.forward(X_L.translation(), X_L.rotation().ToQuaternion().wxyz())
     X_target = RigidTransform(RotationMatrix(quat.to_matrix(q)), p)
@@ -242,8 +234,6 @@ def _start_remote_at_mapped_pose(config, mapping) -> None:
 def run(args: argparse.Namespace) -> int:
     config, mapping, robot_kwargs = _load_inputs(args)
     out = _out_dir(args.out, args.force, not args.no_plots)
-    from drake_teleop.common import interrupt
-
     # The handlers stay while the outputs are written: a second Ctrl-C exits at once.
     with interrupt.graceful_signals("bilateral"):
         return _simulate(args, config, mapping, robot_kwargs, out)
@@ -252,13 +242,6 @@ def run(args: argparse.Namespace) -> int:
 def _simulate(args, config, mapping, robot_kwargs, out: Path) -> int:
     import numpy as np
     from pydrake.common.yaml import yaml_dump_typed
-
-    from drake_teleop.common import interrupt
-    from drake_teleop.common.io import write_json_atomic
-    from drake_teleop.common.manifest import Manifest
-    from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
-    from drake_teleop.teleop.demo import demo_script
-    from drake_teleop.teleop.handles import RobotInterfaceError, logs_to_dict
 
     manifest = Manifest(out, "bilateral", args)
     manifest.record(config={"bilateral_yaml": yaml_dump_typed(config), "mapping": mapping.kind})

@@ -11,8 +11,7 @@ from drake_teleop.common.errors import (
     EXIT_OK,
     InputError,
 )
-
-HELP = "list or clear the cache of trained NN mappings (valve scenes)"
+from drake_teleop.tasks.valve.fits import CACHE_GLOB, cache_entries, default_cache_dir
 
 EPILOG = (
     "The cache folder is $DRAKE_TELEOP_CACHE or ~/.cache/drake_teleop/mappings. "
@@ -30,17 +29,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _entries_to_clear(cache_dir: Path) -> list[Path]:
-    from drake_teleop.tasks.valve.fits import CACHE_GLOB
-
     return sorted(cache_dir.glob(CACHE_GLOB)) + sorted(cache_dir.glob(".flow_*.tmp"))
 
 
 def run(args: argparse.Namespace) -> int:
-    from drake_teleop.tasks.valve.fits import (
-        cache_entries,
-        default_cache_dir,
-    )
-
     cache_dir = args.dir if args.dir is not None else default_cache_dir()
     if cache_dir.exists() and not cache_dir.is_dir():
         raise InputError(f"--dir {cache_dir} is not a folder")

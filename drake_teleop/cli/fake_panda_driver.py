@@ -8,9 +8,11 @@ import time
 from pathlib import Path
 
 from drake_teleop.cli._options import positive_float
-from drake_teleop.common.errors import InputError
-
-HELP = "simulate a Panda (with hand, on its table) behind Drake's Franka driver LCM messages"
+from drake_teleop.common.config_io import load_typed
+from drake_teleop.common.errors import ConfigError, InputError
+from drake_teleop.hardware.interface_config import FakeDriverConfig
+from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
+from drake_teleop.teleop.sides import make_fake_driver_diagram
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -46,12 +48,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import math
-
-    from drake_teleop.common.config_io import load_typed
-    from drake_teleop.common.errors import ConfigError
-    from drake_teleop.hardware.interface_config import FakeDriverConfig
-    from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
-    from drake_teleop.teleop.sides import make_fake_driver_diagram
 
     config = BilateralTeleopConfig()
     if args.config is not None:

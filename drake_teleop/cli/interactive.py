@@ -9,8 +9,9 @@ import sys
 from pathlib import Path
 
 from drake_teleop.cli._output import prepare_out_dir
-
-HELP = "drive the local robot from the browser (Meshcat sliders, keys, gamepad) in the valve scene"
+from drake_teleop.common.manifest import Manifest
+from drake_teleop.interactive.session import build_session, run_session
+from drake_teleop.tasks.valve import scene as valve_scene
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -72,8 +73,6 @@ def run(args: argparse.Namespace) -> int:
     if args.port is not None and args.port != 0 and not 1024 <= args.port <= 65535:
         return _fail(f"--port must be 0 or in 1024..65535, got {args.port}")
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from drake_teleop.tasks.valve import scene as valve_scene
-
     try:
         scene = valve_scene.load_scene(args.scene)
     except valve_scene.SceneError as e:
@@ -81,17 +80,10 @@ def run(args: argparse.Namespace) -> int:
     out = prepare_out_dir(args.out, args.force, command="interactive")
     from pydrake.common.yaml import yaml_dump_typed
 
-    from drake_teleop.common.manifest import Manifest
-
     manifest = Manifest(out, "interactive", args)
     manifest.record(config={"scene_yaml": yaml_dump_typed(scene)})
 
     from pydrake.geometry import Meshcat
-
-    from drake_teleop.interactive.session import (
-        build_session,
-        run_session,
-    )
 
     try:
         meshcat = Meshcat(args.port)

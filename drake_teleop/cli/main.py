@@ -1,9 +1,10 @@
 """``drake-teleop`` command line: one subcommand per module in ``drake_teleop.cli``.
 
-Each command module defines ``HELP`` (one line), ``add_arguments(parser)`` and
-``run(args) -> int``; heavy imports stay inside ``run`` so ``--help`` is instant. Bad
-input (an :class:`~drake_teleop.common.errors.InputError` from a command, or an option argparse
-rejects) is one line on stderr and exit status 2, never a traceback.
+:data:`COMMANDS` names each command's module and its one-line help, so ``drake-teleop --help``
+lists them all without importing any; only the chosen command's module is imported. That
+module defines ``add_arguments(parser)``, ``run(args) -> int`` and optionally ``EPILOG``.
+Bad input (an :class:`~drake_teleop.common.errors.InputError` from a command, or an option
+argparse rejects) is one line on stderr and exit status 2, never a traceback.
 """
 
 from __future__ import annotations
@@ -11,23 +12,63 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from typing import NamedTuple
 
 from drake_teleop.common.errors import (
     EXIT_USAGE,
     InputError,
 )
 
+
+class Command(NamedTuple):
+    """A subcommand: the module that implements it and its one-line help."""
+
+    module: str
+    help: str
+
+
 COMMANDS = {
-    "bench": "drake_teleop.cli.bench",
-    "toy2d": "drake_teleop.cli.toy2d",
-    "bilateral": "drake_teleop.cli.bilateral",
-    "valve": "drake_teleop.cli.valve",
-    "fake-panda-driver": "drake_teleop.cli.fake_panda_driver",
-    "cache": "drake_teleop.cli.cache",
-    "interactive": "drake_teleop.cli.interactive",
-    "sweep": "drake_teleop.cli.sweep",
-    "robots": "drake_teleop.cli.robots",
-    "reliability": "drake_teleop.cli.reliability",
+    "bench": Command(
+        "drake_teleop.cli.bench",
+        "time the iterative mapping on the 2D toy scene against the paper's Table I",
+    ),
+    "toy2d": Command(
+        "drake_teleop.cli.toy2d",
+        "2D toy scene: fit iterative and NN mappings, Table I timings and Fig. 4 figures",
+    ),
+    "bilateral": Command(
+        "drake_teleop.cli.bilateral",
+        "simulate the bilateral teleoperation loop (two robots, scripted operator) and time it",
+    ),
+    "valve": Command(
+        "drake_teleop.cli.valve",
+        "valve-turning experiment: iterative vs NN vs direct mapping (paper Table II, Fig. 6)",
+    ),
+    "fake-panda-driver": Command(
+        "drake_teleop.cli.fake_panda_driver",
+        "simulate a Panda (with hand, on its table) behind Drake's Franka driver LCM messages",
+    ),
+    "cache": Command(
+        "drake_teleop.cli.cache",
+        "list or clear the cache of trained NN mappings (valve scenes)",
+    ),
+    "interactive": Command(
+        "drake_teleop.cli.interactive",
+        "drive the local robot from the browser (Meshcat sliders, keys, gamepad) in the valve "
+        "scene",
+    ),
+    "sweep": Command(
+        "drake_teleop.cli.sweep",
+        "run a study (scenes x methods x grid x trials) of valve trials on a Dask cluster",
+    ),
+    "robots": Command(
+        "drake_teleop.cli.robots",
+        "list the shipped robots: name, joint count, reach, gripper",
+    ),
+    "reliability": Command(
+        "drake_teleop.cli.reliability",
+        "the loop under delay, loss and outages, and start-up far from the reference",
+    ),
 }
 
 
@@ -39,31 +80,24 @@ class _Parser(argparse.ArgumentParser):
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     parser = _Parser(prog="drake-teleop", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    modules = {}
-    for name, modname in COMMANDS.items():
-        try:
-            mod = importlib.import_module(modname)
-        except ModuleNotFoundError as e:
-            if e.name != modname:
-                raise
-            continue
-        modules[name] = mod
-        mod.add_arguments(
-            sub.add_parser(
-                name,
-                help=mod.HELP,
-                description=mod.HELP,
-                epilog=getattr(mod, "EPILOG", None),
-            )
-        )
+    # The top-level parser has no options but --help: the first other word is the command.
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    module = None
+    for name, command in COMMANDS.items():
+        command_parser = sub.add_parser(name, help=command.help, description=command.help)
+        if name == chosen:
+            module = importlib.import_module(command.module)
+            command_parser.epilog = getattr(module, "EPILOG", None)
+            module.add_arguments(command_parser)
     try:
         args = parser.parse_args(argv)
     except SystemExit as e:  # --help (0) or an option argparse rejected (2, one line printed)
         return int(e.code or 0)
     try:
-        return int(modules[args.command].run(args) or 0)
+        return int(module.run(args) or 0)
     except InputError as e:
         print(f"drake-teleop {args.command}: error: {e}", file=sys.stderr)
         return EXIT_USAGE

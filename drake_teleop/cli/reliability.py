@@ -7,8 +7,7 @@ import os
 from pathlib import Path
 
 from drake_teleop.cli._output import prepare_out_dir
-
-HELP = "the loop under delay, loss and outages, and start-up far from the reference"
+from drake_teleop.studies.reliability import run_study
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,8 +31,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     out = prepare_out_dir(args.out, args.force, command="reliability")
-    from drake_teleop.studies.reliability import run_study
-
     print(f"reliability study{' (quick)' if args.quick else ''} -> {out}")
     results = run_study(out, quick=args.quick)
     print((out / "RELIABILITY.md").read_text())

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-HELP = "list the shipped robots: name, joint count, reach, gripper"
+from drake_teleop.robots import arm_reach, check_robot, load_robot, robot_names
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -12,13 +12,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from drake_teleop.robots import (
-        arm_reach,
-        check_robot,
-        load_robot,
-        robot_names,
-    )
-
     for name in robot_names():
         config = load_robot(name)
         robot = check_robot(config)

@@ -11,12 +11,15 @@ from drake_teleop.cli._options import (
     positive_int,
 )
 from drake_teleop.cli._output import prepare_out_dir
+from drake_teleop.common import interrupt
 from drake_teleop.common.errors import (
     EXIT_INTERRUPTED,
     EXIT_OK,
 )
-
-HELP = "2D toy scene: fit iterative and NN mappings, Table I timings and Fig. 4 figures"
+from drake_teleop.common.io import write_json_atomic, write_text_atomic
+from drake_teleop.common.manifest import Manifest
+from drake_teleop.tasks.toy2d.plots import plot_fig4
+from drake_teleop.tasks.toy2d.table import METHOD_LABELS, format_table, measure, warm_up
 
 METHODS = ("iterative", "nn")
 
@@ -90,20 +93,6 @@ def run(args: argparse.Namespace) -> int:
     out = prepare_out_dir(args.out, args.force, command="toy2d")
 
     import warnings
-
-    from drake_teleop.common import interrupt
-    from drake_teleop.common.io import (
-        write_json_atomic,
-        write_text_atomic,
-    )
-    from drake_teleop.common.manifest import Manifest
-    from drake_teleop.tasks.toy2d.plots import plot_fig4
-    from drake_teleop.tasks.toy2d.table import (
-        METHOD_LABELS,
-        format_table,
-        measure,
-        warm_up,
-    )
 
     settings = {
         "ns": ns_list,

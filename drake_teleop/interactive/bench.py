@@ -23,13 +23,15 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_teleop.interactive import page
+from drake_teleop.interactive.logs import reference_response, sim_time_of
+from drake_teleop.mappings import load_mapping
+
 X_SLIDER, TIME_READOUT = "hand x (m)", "sim time (s)"
 
 
 def wait_sim_time(driver, t: float, proc, timeout: float = 300.0) -> float:
     """Waits until the page's simulated-time readout reaches ``t``; returns it."""
-    from drake_teleop.interactive import page
-
     deadline = time.monotonic() + timeout
     while (now := page.value(driver, TIME_READOUT)) < t:
         page.check_not_reloaded(driver)
@@ -48,13 +50,6 @@ def main(argv=None) -> int:
     parser.add_argument("--method", default="iterative", choices=["iterative", "nn", "direct"])
     parser.add_argument("--out", type=Path, required=True, help="the session's output folder")
     args = parser.parse_args(argv)
-
-    from drake_teleop.interactive import page
-    from drake_teleop.interactive.logs import (
-        reference_response,
-        sim_time_of,
-    )
-    from drake_teleop.mappings import load_mapping
 
     cmd = [sys.executable, "-m", "drake_teleop.cli", "interactive", "--method", args.method]
     cmd += ["--port", "0", "--fps", str(args.fps), "--duration", "600", "--out", str(args.out)]

@@ -8,13 +8,13 @@ import dataclasses
 
 import numpy as np
 
+from drake_teleop.common.io import jsonable
+from drake_teleop.tasks.valve.arrays import fit_summary
+from drake_teleop.tasks.valve.experiment import _machine
+
 
 def session_summary(session, logs, reason, t_end, wall, cpu, behind_s) -> dict:
     """What a session did: valve angles, operator force, durations."""
-    from drake_teleop.common.io import jsonable
-    from drake_teleop.tasks.valve.arrays import fit_summary
-    from drake_teleop.tasks.valve.experiment import _machine
-
     valves = {}
     for side in ("local", "remote"):
         angles = {}

@@ -17,18 +17,24 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_teleop.common.io import savez_atomic, write_json_atomic, write_text_atomic
 from drake_teleop.interactive.logs import (
     reference_response,
     session_summary,
     sim_time_of,
 )
+from drake_teleop.operators.meshcat_operator import MeshcatOperator
+from drake_teleop.operators.meshcat_operator_config import MeshcatOperatorConfig
 from drake_teleop.tasks.valve import fits as valve_mappings
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.trial_setup import (
     ReplayExtension,
+    check_replay_paths,
     make_config,
 )
+from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
+from drake_teleop.teleop.handles import logs_to_dict
 from drake_teleop.teleop.meshcat_view import draw_workspace_grid
 
 #: Labels of the page's status line (a button, the one text the controls panel shows).
@@ -90,10 +96,6 @@ def build_session(
     from pydrake.geometry import MeshcatAnimation
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
-
-    from drake_teleop.operators.meshcat_operator import MeshcatOperator
-    from drake_teleop.operators.meshcat_operator_config import MeshcatOperatorConfig
-    from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
 
     if method not in valve_mappings.METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {valve_mappings.METHODS}")
@@ -249,13 +251,6 @@ def run_session(
     from pydrake.systems.analysis import Simulator
     from tqdm import tqdm
 
-    from drake_teleop.common.io import (
-        savez_atomic,
-        write_json_atomic,
-        write_text_atomic,
-    )
-    from drake_teleop.teleop.handles import logs_to_dict
-
     out = Path(out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
     mc, teleop = session.meshcat, session.teleop
@@ -324,8 +319,6 @@ def run_session(
     t_end = ctx.get_time()
 
     recorder = session.replay.recorder
-    from drake_teleop.tasks.valve.trial_setup import check_replay_paths
-
     check_replay_paths(mc, recorder, recorder.GetMyContextFromRoot(ctx))
     mc.SetAnimation(session.replay.animation)
     replay = out / f"replay_{session.method}.html"

@@ -28,6 +28,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from drake_teleop.common.errors import InputError
+from drake_teleop.common.io import savez_atomic
 from drake_teleop.mappings import quaternion as quat
 from drake_teleop.mappings.poses import (
     as_points,
@@ -334,8 +335,6 @@ class Mapping(abc.ABC):
             "fit_report": None if self._fit_report is None else self._fit_report.to_dict(),
         }
         arrays = {f"a_{k}": np.asarray(v) for k, v in self._arrays().items()}
-        from drake_teleop.common.io import savez_atomic
-
         # A temporary file then a rename (drake_teleop.common.io): a crash never leaves half a file.
         return savez_atomic(path, compressed=False, meta=np.array(json.dumps(meta)), **arrays)
 

@@ -14,14 +14,10 @@ import signal
 import sys
 import threading
 
+from drake_teleop.refit.refit_worker import read_message, run_fit, send_message
+
 
 def main() -> None:
-    from drake_teleop.refit.refit_worker import (
-        read_message,
-        run_fit,
-        send_message,
-    )
-
     # The parent handles Ctrl-C (it runs in another session anyway) and stops us.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     inp = sys.stdin.buffer

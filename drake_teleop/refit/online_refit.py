@@ -15,9 +15,11 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from drake_teleop.mappings import quaternion as quat
 from drake_teleop.mappings.poses import Poses
-from drake_teleop.refit.mapping_updater import FitFunction
+from drake_teleop.refit.mapping_updater import FitFunction, MappingUpdater, smoothstep
 from drake_teleop.refit.mapping_updater_config import MappingUpdaterConfig
+from drake_teleop.refit.pose_estimator import ObjectPoseEstimator
 from drake_teleop.refit.pose_estimator_config import ObjectPoseEstimatorConfig
 from drake_teleop.world.valve_model import valve_grasp_pose
 
@@ -90,9 +92,6 @@ def add_online_refit(builder, refit: OnlineRefit, plants: dict, valves: dict, ma
     """Adds the truth, estimator and updater systems; returns the updater."""
     import dataclasses
 
-    from drake_teleop.refit.mapping_updater import MappingUpdater
-    from drake_teleop.refit.pose_estimator import ObjectPoseEstimator
-
     upd = add(
         MappingUpdater(
             mapping,
@@ -150,9 +149,6 @@ def swap_steps(
         t_local, local_pose: the local end effector's logged times ``(N,)`` and poses
             ``(N, 7)`` ``[p, q wxyz]`` (the forward mapping's input).
     """
-    from drake_teleop.mappings import quaternion as quat
-    from drake_teleop.refit.mapping_updater import smoothstep
-
     out = {"max_swap_step_m": None, "max_swap_step_per_update_m": None, "max_swap_shift_m": None}
     if not swaps:
         return out

@@ -12,17 +12,17 @@ import time
 
 import numpy as np
 
+from drake_teleop.mappings import DirectMapping
+from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
+from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
+from drake_teleop.teleop.demo import demo_script
+from drake_teleop.teleop.handles import logs_to_dict
+
 
 def run_demo(duration: float, lcm_side: str | None) -> tuple[dict, float, float]:
     """The demo script for ``duration`` s, ``lcm_side`` behind a fake driver (or none);
     returns ``(logs, wall_s, cpu_s)``."""
     from pydrake.lcm import DrakeLcm
-
-    from drake_teleop.mappings import DirectMapping
-    from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
-    from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
-    from drake_teleop.teleop.demo import demo_script
-    from drake_teleop.teleop.handles import logs_to_dict
 
     config = BilateralTeleopConfig()
     kwargs = {}
@@ -46,11 +46,6 @@ def time_lcm_side_alone(duration: float) -> float:
     as a driver elsewhere would (its cost, about 30 us a message, is not counted)."""
     from drake import lcmt_panda_status
     from pydrake.lcm import DrakeLcm
-
-    from drake_teleop.mappings import DirectMapping
-    from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
-    from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
-    from drake_teleop.teleop.demo import demo_script
 
     config = BilateralTeleopConfig()
     config.local.interface.kind = "lcm"

@@ -25,11 +25,20 @@ from drake_teleop.link.link_config import (
     OutageConfig,
     SafetyConfig,
 )
+from drake_teleop.mappings import DirectMapping
+from drake_teleop.robots.panda import PANDA_TAU_MAX
+from drake_teleop.tasks.valve import fits as valve_mappings
+from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.experiment_config import (
     LinkConfig,
     SceneChoiceConfig,
     ValveExperimentConfig,
 )
+from drake_teleop.tasks.valve.trial import run_trial
+from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
+from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
+from drake_teleop.teleop.handles import logs_to_dict
 
 __all__ = ["OUTAGE", "startup_run", "study_rows", "run_study", "write_report"]
 
@@ -77,8 +86,6 @@ def study_rows(quick: bool) -> list[dict]:
 
 
 def _valve_row(scene, trial, mapping, info, row) -> dict:
-    from drake_teleop.tasks.valve.trial import run_trial
-
     t0 = time.perf_counter()
     config = ValveExperimentConfig(
         scene=SceneChoiceConfig(valves=1),
@@ -136,12 +143,6 @@ def startup_run(mode: str, duration: float = 4.0) -> dict:
         limit that applies, the peak remote end effector speed and the joint-torque
         saturation.
     """
-    from drake_teleop.mappings import DirectMapping
-    from drake_teleop.robots.panda import PANDA_TAU_MAX
-    from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
-    from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
-    from drake_teleop.teleop.handles import logs_to_dict
-
     config = BilateralTeleopConfig()
     config.safety = SafetyConfig(enabled=mode != "none", engage=mode == "engage")
     mapping = DirectMapping([1.0, 0.0, 0.0, 0.0], list(STARTUP_OFFSET))
@@ -176,10 +177,6 @@ def startup_run(mode: str, duration: float = 4.0) -> dict:
 def run_study(out: Path, *, quick: bool = False, progress: bool = True) -> dict:
     """Runs every row, writes ``results.json``, ``RELIABILITY.md`` and the plots in ``out``."""
     from tqdm import tqdm
-
-    from drake_teleop.tasks.valve import fits as valve_mappings
-    from drake_teleop.tasks.valve import scene as valve_scene
-    from drake_teleop.tasks.valve import trials as valve_trials
 
     scene = valve_scene.load_scene("default")
     trial = valve_trials.sample_trials(1, 0)[0]

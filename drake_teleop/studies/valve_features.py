@@ -23,6 +23,7 @@ import numpy as np
 
 from drake_teleop.mappings import quaternion as quat
 from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve.fits import fit_mapping
 from drake_teleop.tasks.valve.scene import ValveSceneConfig
 
 
@@ -74,8 +75,6 @@ def turn_errors(mapping, scene: ValveSceneConfig, angles_deg=None) -> dict[str, 
 def compare(scene: ValveSceneConfig, methods=("iterative", "nn"), *, progress=False) -> list:
     """Rows ``(method, fit_points, n_points, fit_s, errors)`` for both ways of describing
     the valves (fit without the NN cache; ``fit_s`` the fit report's training time)."""
-    from drake_teleop.tasks.valve.fits import fit_mapping
-
     rows = []
     for method in methods:
         for fit_points in valve_scene.FIT_POINTS:

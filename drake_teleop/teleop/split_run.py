@@ -19,6 +19,7 @@ import time
 from pydrake.systems.analysis import Simulator
 
 from drake_teleop.common import interrupt
+from drake_teleop.teleop.handles import logs_to_dict
 from drake_teleop.teleop.split import (
     cut_values,
     fix_cut_inputs,
@@ -34,8 +35,6 @@ class RemoteSideError(RuntimeError):
 
 def _report(handles, ctx, waited_s: float) -> dict:
     """What the whole diagram's caller reads from the remote half at the end."""
-    from drake_teleop.teleop.handles import logs_to_dict
-
     mapping = handles.backward_mapping
     return {
         "logs": logs_to_dict(handles, ctx),

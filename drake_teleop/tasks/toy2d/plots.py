@@ -18,6 +18,7 @@ from drake_teleop.tasks.toy2d.scene import (
     WORKSPACE,
     placed_outline,
     toy_objects,
+    toy_poses,
 )
 
 OBJECT_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown")
@@ -147,8 +148,6 @@ def plot_fig4(
     Raises:
         FileExistsError: ``path`` exists and ``overwrite`` is False.
     """
-    from drake_teleop.tasks.toy2d.scene import toy_poses
-
     path = Path(path)
     if path.exists() and not overwrite:
         raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")

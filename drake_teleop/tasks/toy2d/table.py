@@ -11,6 +11,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from drake_teleop.mappings.base import Mapping
+from drake_teleop.mappings.flow.mapping import FlowMapping
+from drake_teleop.mappings.iterative.mapping import IterativeMapping
 from drake_teleop.tasks.toy2d.scene import toy_poses
 
 #: Table I of Gao et al. 2021 (i7-7700HQ laptop): per N_s, per method, seconds / ms.
@@ -69,8 +71,6 @@ def fit_method(
     ``flow_options`` are extra keyword arguments of ``FlowMapping.fit`` (architecture)."""
     local, remote, _ = toy_poses(ns)
     if method == "nn":
-        from drake_teleop.mappings.flow.mapping import FlowMapping
-
         return FlowMapping.fit(
             local,
             remote,
@@ -80,8 +80,6 @@ def fit_method(
             **(flow_options or {}),
         )
     if method == "iterative":
-        from drake_teleop.mappings.iterative.mapping import IterativeMapping
-
         return IterativeMapping.fit(local, remote, progress=progress)
     raise ValueError(f"unknown method {method!r}; expected 'iterative' or 'nn'")
 
@@ -97,12 +95,8 @@ def warm_up(methods=("iterative", "nn")) -> None:
         warnings.simplefilter("ignore")
         for method in methods:
             if method == "nn":
-                from drake_teleop.mappings.flow.mapping import FlowMapping
-
                 m = FlowMapping.fit(local, remote, max_seconds=0.2, progress=False)
             else:
-                from drake_teleop.mappings.iterative.mapping import IterativeMapping
-
                 m = IterativeMapping.fit(local, remote)
             m.forward_velocity(
                 local.positions, local.quaternions, np.zeros((5, 2)), np.zeros((5, 3))

@@ -20,10 +20,26 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_teleop.common import interrupt
+from drake_teleop.mappings import (
+    DirectMapping,
+    FlowMapping,
+    IterativeMapping,
+    MappingFileError,
+    Poses,
+    load_mapping,
+)
+from drake_teleop.mappings.base import FILE_VERSION, mapping_errors
+from drake_teleop.mappings.flow.mapping import TRAINING_VERSION
+from drake_teleop.mappings.poses import weighted_orientation_error
+from drake_teleop.refit.mapping_updater_config import MappingUpdaterConfig
+from drake_teleop.refit.online_refit import OnlineRefit
+from drake_teleop.refit.refit_worker import RefitCancelled
 from drake_teleop.tasks.valve.scene import (
     ValveSceneConfig,
     base_transform,
     fit_poses,
+    grasp_poses,
 )
 
 #: Methods the experiment compares: the paper's two mappings and its baseline. ``"nn"`` is
@@ -53,9 +69,6 @@ def scene_hash(scene: ValveSceneConfig, settings: dict) -> str:
 def versions_hash() -> str:
     """A short hash of the versions a cached mapping depends on (the second half of the key):
     the mapping file format, the training code, and the cache layout."""
-    from drake_teleop.mappings.base import FILE_VERSION
-    from drake_teleop.mappings.flow.mapping import TRAINING_VERSION
-
     blob = json.dumps(_versions(FILE_VERSION, TRAINING_VERSION), sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:8]
 
@@ -93,8 +106,6 @@ NN_REFIT_SETTINGS = {**NN_SETTINGS, "learning_rate": 5e-3}
 
 def direct_mapping(scene: ValveSceneConfig):
     """The baseline: the fixed rigid transform between the two robot bases."""
-    from drake_teleop.mappings import DirectMapping
-
     X = base_transform(scene)
     return DirectMapping(X.rotation().ToQuaternion().wxyz(), X.translation())
 
@@ -112,19 +123,6 @@ def check_entry(path: Path, key: str | None, local, remote, settings: dict):
         ``(mapping, None)`` for a usable entry, ``(None, reason)`` otherwise; ``reason``
         starts with ``corrupt``, ``foreign``, ``stale``, ``unconverged`` or ``does not fit``.
     """
-    from drake_teleop.mappings import (
-        FlowMapping,
-        MappingFileError,
-        Poses,
-        load_mapping,
-    )
-    from drake_teleop.mappings.base import (
-        FILE_VERSION,
-        mapping_errors,
-    )
-    from drake_teleop.mappings.flow.mapping import TRAINING_VERSION
-    from drake_teleop.mappings.poses import weighted_orientation_error
-
     try:
         m = load_mapping(path)
     except (MappingFileError, OSError) as e:
@@ -168,9 +166,6 @@ def check_entry(path: Path, key: str | None, local, remote, settings: dict):
 
 def _store(m, path: Path, key: str, local, remote) -> bool:
     """Write a converged mapping as entry ``key`` (atomically); False if not written."""
-    from drake_teleop.mappings.base import FILE_VERSION
-    from drake_teleop.mappings.flow.mapping import TRAINING_VERSION
-
     report = m.fit_report
     if report is None or not report.converged:
         return False
@@ -230,8 +225,6 @@ def fit_mapping(
         return direct_mapping(scene), {"cached": False, "path": None}
     local, remote = fit_poses(scene)
     if method == "iterative":
-        from drake_teleop.mappings import IterativeMapping
-
         settings = {**ITERATIVE_SETTINGS, **(iterative_settings or {})}
         return IterativeMapping.fit(local, remote, **settings), {
             "cached": False,
@@ -239,9 +232,6 @@ def fit_mapping(
         }
     if method != "nn":
         raise ValueError(f"unknown method {method!r}; choose from {METHODS}")
-    from drake_teleop.common import interrupt
-    from drake_teleop.mappings import FlowMapping
-
     settings = {**NN_SETTINGS, **(nn_settings or {})}
     info: dict = {"cached": False, "path": None}
     path = None
@@ -335,13 +325,9 @@ class RefitFunction:
 
     def __call__(self, local, remote, previous, should_stop=None):
         if self.method == "iterative":
-            from drake_teleop.mappings import IterativeMapping
-
             return IterativeMapping.fit(
                 local, remote, **{**ITERATIVE_SETTINGS, **dict(self.settings)}
             )
-        from drake_teleop.mappings import FlowMapping
-        from drake_teleop.refit.refit_worker import RefitCancelled
 
         def callback(step, *_):
             if should_stop is not None and should_stop():
@@ -367,11 +353,6 @@ def online_refit(method: str, scene: ValveSceneConfig, mapping, settings: dict |
     """The :class:`~drake_teleop.refit.online_refit.OnlineRefit` of a scene with
     events: the grasps are estimated, the via-points stay fixed; ``settings`` override the
     re-fit's (``ITERATIVE_SETTINGS`` / ``NN_REFIT_SETTINGS``)."""
-    from drake_teleop.mappings import Poses
-    from drake_teleop.refit.mapping_updater_config import MappingUpdaterConfig
-    from drake_teleop.refit.online_refit import OnlineRefit
-    from drake_teleop.tasks.valve.scene import grasp_poses
-
     local, remote = grasp_poses(scene)
     extra_l = extra_r = None
     if scene.via_points:

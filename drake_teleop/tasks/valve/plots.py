@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_teleop.common.io import save_figure_atomic
+
 VALVE_COLORS = ("tab:red", "tab:green", "tab:blue", "tab:orange", "tab:purple", "tab:brown")
 
 
@@ -137,8 +139,6 @@ def plot_operator_force(path, runs: dict[str, dict]) -> Path:
 
 def _save(fig, path) -> Path:
     import matplotlib.pyplot as plt
-
-    from drake_teleop.common.io import save_figure_atomic
 
     path = save_figure_atomic(fig, path, dpi=110)
 

@@ -16,6 +16,8 @@ mappings and their cache in :mod:`.valve_mappings`, the operator's script in
 import os
 from pathlib import Path
 
+from drake_teleop.common.config_io import load_typed
+from drake_teleop.common.io import write_text_atomic
 from drake_teleop.tasks.valve.scene_checks import (
     HAND_SWEEP_RADIUS,
     check_scene,
@@ -91,8 +93,6 @@ def load_scene(name_or_file: str | os.PathLike = "default") -> ValveSceneConfig:
                 f"unknown valve scene {s!r}; shipped scenes: {scene_names()} "
                 "(or give a path to a YAML file)"
             )
-    from drake_teleop.common.config_io import load_typed
-
     scene = load_typed(ValveSceneConfig, path, what="valve scene", error=SceneError)
     try:
         check_scene(scene)
@@ -108,6 +108,4 @@ def save_scene(scene: ValveSceneConfig, path, *, overwrite: bool = False) -> Pat
     path = Path(path)
     if path.exists() and not overwrite:
         raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
-    from drake_teleop.common.io import write_text_atomic
-
     return write_text_atomic(path, yaml_dump_typed(scene))

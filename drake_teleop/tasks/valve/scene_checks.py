@@ -8,6 +8,7 @@ via-points or moved blocks outside a robot's comfortable workspace, with a
 import numpy as np
 
 from drake_teleop.common.pose_config import PoseConfig
+from drake_teleop.robots import load_robot
 from drake_teleop.tasks.valve.scene_config import (
     FIT_POINTS,
     SceneError,
@@ -45,8 +46,6 @@ def check_scene(scene: ValveSceneConfig, robots: dict | None = None) -> None:
         robots: ``{"local": RobotConfig, "remote": RobotConfig}`` (either may be left
             out); default the shipped Panda on both sides.
     """
-    from drake_teleop.robots import load_robot
-
     robots = dict(robots or {})
     for side in ("local", "remote"):
         if robots.get(side) is None:

@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_teleop.operators.scripted_config import GRIPPER_OPEN_WIDTH
+from drake_teleop.operators.camera_plan import CameraStep
+from drake_teleop.operators.scripted_config import GRIPPER_OPEN_WIDTH, Waypoint
 from drake_teleop.tasks.valve.scene import (
     ValveSceneConfig,
     base_transform,
@@ -236,8 +237,6 @@ GRIPPER_CLOSED_M = 0.0
 def to_waypoints(goals: list[SubGoal]) -> list:
     """The plan as :class:`~drake_teleop.operators.scripted_config.Waypoint` s for the
     ``ScriptedOperator``."""
-    from drake_teleop.operators.scripted_config import Waypoint
-
     return [
         Waypoint(
             pose=g.X_WE,
@@ -263,8 +262,6 @@ def camera_steps(goals: list[SubGoal], scene: ValveSceneConfig) -> list:
     those targets, the turns become angles from the grasp, ``retreat`` a distance, and
     ``home`` keeps its local target.
     """
-    from drake_teleop.operators.camera import CameraStep
-
     turn = np.deg2rad(scene.turn_deg)
     steps, first, k = [], 0, 0
     for i, g in enumerate(goals):
