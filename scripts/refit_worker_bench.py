@@ -17,12 +17,17 @@ from drake_teleop.refit.refit_worker import (
 )
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve.fits import RefitFunction
+from drake_teleop.tasks.valve.scene_geometry import (
+    grasp_poses,
+    grasp_transforms,
+    transforms_to_poses,
+)
 
 
 def main(n: int = 20) -> None:
     scene = valve_scene.load_scene("moving")
-    local, remote = valve_scene.grasp_poses(scene)
-    moved = valve_scene.transforms_to_poses(valve_scene.grasp_transforms(scene, "remote", t=100.0))
+    local, remote = grasp_poses(scene)
+    moved = transforms_to_poses(grasp_transforms(scene, "remote", t=100.0))
     fit = RefitFunction("iterative")
     m0 = fit(local, remote, None)
     pool = RefitProcessPool()

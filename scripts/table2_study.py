@@ -75,12 +75,13 @@ def fits(out: Path) -> dict:
     from drake_teleop.mappings.iterative._fit import _rho2_interval
     from drake_teleop.tasks.toy2d import scene as toy2d
     from drake_teleop.tasks.valve import scene as valve_scene
+    from drake_teleop.tasks.valve.scene_geometry import grasp_transforms, transforms_to_poses
 
     scenes = {}
     sc = valve_scene.load_scene("default")
     scenes["valve"] = (
-        valve_scene.transforms_to_poses(valve_scene.grasp_transforms(sc, "local")),
-        valve_scene.transforms_to_poses(valve_scene.grasp_transforms(sc, "remote")),
+        transforms_to_poses(grasp_transforms(sc, "local")),
+        transforms_to_poses(grasp_transforms(sc, "remote")),
     )
     loc, rem, _ = toy2d.toy_poses(10)
     scenes["toy10"] = (loc, rem)

@@ -17,6 +17,7 @@ from drake_teleop.mappings.flow import mapping as flow
 from drake_teleop.tasks.valve import fits as vm
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.scene_geometry import grasp_poses
 
 SCENE = valve_scene.load_scene("default")
 #: The scene of ``drake-teleop valve --trials 1``'s trial (seed 0), whose mapping it caches.
@@ -34,7 +35,7 @@ def _fit(cache, scene=SCENE, **settings):
 def _fits(m, scene=SCENE) -> bool:
     from drake_teleop.mappings.base import mapping_errors
 
-    ep, eq = mapping_errors(m, *valve_scene.grasp_poses(scene))
+    ep, eq = mapping_errors(m, *grasp_poses(scene))
     return ep.mean() <= 1e-3 and eq.mean() <= 0.025
 
 
@@ -149,6 +150,7 @@ _RACE = """
 import sys, time, warnings
 from pathlib import Path
 from drake_teleop.tasks.valve import fits as vm, scene as valve_scene
+from drake_teleop.tasks.valve.scene_geometry import grasp_poses
 from drake_teleop.mappings import load_mapping
 cache, go = Path(sys.argv[1]), Path(sys.argv[2])
 scene = valve_scene.load_scene("default")
@@ -161,7 +163,7 @@ bad = [str(w.message) for w in caught if issubclass(w.category, vm.CacheWarning)
 assert not bad, bad
 assert m.fit_report.converged
 # Hammer the same entry: every store is atomic, so every read in between is whole.
-local, remote = valve_scene.grasp_poses(scene)
+local, remote = grasp_poses(scene)
 path = Path(info["path"])
 for _ in range(40):
     assert vm._store(m, path, vm.cache_key(scene, vm.NN_SETTINGS), local, remote)

@@ -17,6 +17,7 @@ from drake_teleop.mappings.blend import BlendedMapping
 from drake_teleop.refit.mapping_updater import MappingUpdater
 from drake_teleop.refit.mapping_updater_config import MappingUpdaterConfig
 from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve.scene_geometry import grasp_poses
 from drake_teleop.teleop.mapping_system import PoseMappingSystem
 
 
@@ -31,7 +32,7 @@ def _moved(poses: Poses, k: int, dp, angle_deg: float) -> Poses:
 
 @pytest.fixture(scope="module")
 def scene_poses():
-    local, remote = valve_scene.grasp_poses(valve_scene.load_scene("default"))
+    local, remote = grasp_poses(valve_scene.load_scene("default"))
     moved = _moved(remote, 0, [0.06, 0.0, 0.0], 15.0)  # the moving scenes' 6 cm / 15 degree move
     return local, remote, moved
 

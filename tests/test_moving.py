@@ -17,9 +17,15 @@ from drake_teleop.tasks.valve.experiment_config import (
     SceneChoiceConfig,
     ValveExperimentConfig,
 )
-from drake_teleop.tasks.valve.scene import (
-    SceneError,
-    SceneEventConfig,
+from drake_teleop.tasks.valve.scene_checks import check_scene
+from drake_teleop.tasks.valve.scene_config import SceneError, SceneEventConfig
+from drake_teleop.tasks.valve.scene_geometry import (
+    base_transform,
+    grasp_poses,
+    grasp_transforms,
+    moving_box_config,
+    transforms_to_poses,
+    valve_transforms,
 )
 from drake_teleop.world.moving_box import (
     box_transform,
@@ -51,13 +57,13 @@ def test_moving_scenes_load_and_bad_events_are_rejected():
         bad = copy.deepcopy(scene)
         bad.events = events
         with pytest.raises(SceneError, match=match):
-            valve_scene.check_scene(bad)
+            check_scene(bad)
 
 
 def test_block_path_ends_where_the_event_says():
     scene = valve_scene.load_scene("default")
     scene.events = [_event()]
-    mb = valve_scene.moving_box_config(scene, "remote")
+    mb = moving_box_config(scene, "remote")
     X_WK0 = scene.remote.block.transform()
     expected = X_WK0.multiply(
         RigidTransform(RotationMatrix.MakeZRotation(np.deg2rad(15.0)), [-0.06, 0.0, 0.0])
@@ -71,8 +77,8 @@ def test_block_path_ends_where_the_event_says():
     assert path_state(mb, 0.45)[5] == pytest.approx(1.875 * q_end[2] / 0.5)
     # The valves ride on the block.
     for X_V, X_V0 in zip(
-        valve_scene.valve_transforms(scene, "remote", t=1.0),
-        valve_scene.valve_transforms(scene, "remote"),
+        valve_transforms(scene, "remote", t=1.0),
+        valve_transforms(scene, "remote"),
         strict=True,
     ):
         X_KV = X_WK0.inverse().multiply(X_V0)
@@ -99,7 +105,7 @@ def test_the_plant_moves_the_block_and_its_valves_along_the_path():
     plant = handles.plants["remote"]
     pc = plant.GetMyContextFromRoot(sim.get_context())
     for v, X_ref in zip(
-        handles.valves["remote"], valve_scene.valve_transforms(scene, "remote", t=0.9), strict=True
+        handles.valves["remote"], valve_transforms(scene, "remote", t=0.9), strict=True
     ):
         X = v.valve_frame.CalcPoseInWorld(pc)
         assert np.linalg.norm(X.translation() - X_ref.translation()) < 1e-3
@@ -107,7 +113,7 @@ def test_the_plant_moves_the_block_and_its_valves_along_the_path():
         assert np.rad2deg(dR.ToAngleAxis().angle()) < 0.2
     # The local valves of this scene stay welded where they were.
     lc = handles.plants["local"].GetMyContextFromRoot(sim.get_context())
-    X0 = valve_scene.valve_transforms(scene, "local")[0]
+    X0 = valve_transforms(scene, "local")[0]
     X = handles.valves["local"][0].valve_frame.CalcPoseInWorld(lc)
     assert np.allclose(X.GetAsMatrix4(), X0.GetAsMatrix4(), atol=1e-9)
 
@@ -173,9 +179,9 @@ def test_operator_aims_at_the_valves_where_they_are_when_it_gets_there():
     times = valve_script.valve_end_times(goals, 4)
     assert times[1] < scene.events[0].time_s < times[2]
     aimed = valve_script.operator_targets("direct", scene, times)
-    X = valve_scene.base_transform(scene)
-    before = valve_scene.grasp_transforms(scene, "remote")
-    after = valve_scene.grasp_transforms(scene, "remote", t=100.0)
+    X = base_transform(scene)
+    before = grasp_transforms(scene, "remote")
+    after = grasp_transforms(scene, "remote", t=100.0)
     for i in range(4):
         want = (before if i < 2 else after)[i].translation()
         assert np.allclose(X.multiply(aimed[i]).translation(), want, atol=1e-12)
@@ -190,9 +196,9 @@ def test_swap_steps_of_a_hand_held_still():
     from drake_teleop.mappings import IterativeMapping
     from drake_teleop.refit.online_refit import swap_steps
 
-    local, remote = valve_scene.grasp_poses(valve_scene.load_scene("moving"))
-    moved = valve_scene.transforms_to_poses(
-        valve_scene.grasp_transforms(valve_scene.load_scene("moving"), "remote", t=100.0)
+    local, remote = grasp_poses(valve_scene.load_scene("moving"))
+    moved = transforms_to_poses(
+        grasp_transforms(valve_scene.load_scene("moving"), "remote", t=100.0)
     )
     old, new = IterativeMapping.fit(local, remote), IterativeMapping.fit(local, moved)
     x = np.concatenate([local.positions[0], local.quaternions[0]])

@@ -20,6 +20,9 @@ from drake_teleop.tasks.valve.metrics import (
     summarize,
     trial_metrics,
 )
+from drake_teleop.tasks.valve.scene_checks import check_scene
+from drake_teleop.tasks.valve.scene_config import SceneError
+from drake_teleop.tasks.valve.scene_geometry import grasp_poses, grasp_transforms, valve_transforms
 
 #: Bounds the one-valve tasks must stay within (measured: mean ~1.6 N, peak ~7 N).
 FORCE_MEAN_BOUND_N = 3.0
@@ -62,7 +65,7 @@ def test_shipped_scenes_load_and_differ():
     assert {"default", "large"} <= set(valve_scene.scene_names())
     for name in valve_scene.scene_names():
         scene = valve_scene.load_scene(name)
-        local, remote = valve_scene.grasp_poses(scene)
+        local, remote = grasp_poses(scene)
         assert len(local) == len(remote) == 4
         dp = np.linalg.norm(local.positions - remote.positions, axis=1)
         from drake_teleop.mappings import quaternion as quat
@@ -70,8 +73,8 @@ def test_shipped_scenes_load_and_differ():
         dq = np.rad2deg(quat.angle(local.quaternions, remote.quaternions))
         assert dp.min() > 0.03, name  # several centimetres
         assert dq.min() > 10.0, name  # tens of degrees
-    large = valve_scene.grasp_poses(valve_scene.load_scene("large"))
-    default = valve_scene.grasp_poses(valve_scene.load_scene("default"))
+    large = grasp_poses(valve_scene.load_scene("large"))
+    default = grasp_poses(valve_scene.load_scene("default"))
 
     def spread(poses):
         return np.linalg.norm(poses[0].positions - poses[1].positions, axis=1).mean()
@@ -89,24 +92,24 @@ def test_scene_file_round_trip(tmp_path):
 
 
 def test_bad_scenes_are_rejected(tmp_path):
-    with pytest.raises(valve_scene.SceneError, match="unknown valve scene"):
+    with pytest.raises(SceneError, match="unknown valve scene"):
         valve_scene.load_scene("no_such_scene")
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: x\nturn_deg: [1, 2]\n")
-    with pytest.raises(valve_scene.SceneError, match="not a valid valve scene"):
+    with pytest.raises(SceneError, match="not a valid valve scene"):
         valve_scene.load_scene(bad)
     scene = valve_scene.load_scene("default")
     scene.remote.valves[1].xyz = list(scene.remote.valves[0].xyz)
-    with pytest.raises(valve_scene.SceneError, match="apart"):
-        valve_scene.check_scene(scene)
+    with pytest.raises(SceneError, match="apart"):
+        check_scene(scene)
     scene = valve_scene.load_scene("default")
     scene.local.valves[0].xyz = [0.5, 0.0, 0.9]
-    with pytest.raises(valve_scene.SceneError, match="comfortable workspace"):
-        valve_scene.check_scene(scene)
+    with pytest.raises(SceneError, match="comfortable workspace"):
+        check_scene(scene)
     scene = valve_scene.load_scene("default")
     scene.remote.valves.pop()
-    with pytest.raises(valve_scene.SceneError, match="same number"):
-        valve_scene.check_scene(scene)
+    with pytest.raises(SceneError, match="same number"):
+        check_scene(scene)
 
 
 def test_scenes_are_checked_against_each_sides_robot_workspace():
@@ -114,10 +117,10 @@ def test_scenes_are_checked_against_each_sides_robot_workspace():
 
     scene = valve_scene.load_scene("default")
     scene.remote.block.xyz[2] += 0.15  # remote grasp points at z ~0.54 m
-    valve_scene.check_scene(scene)  # inside the Panda's box (z up to 0.65 m)
-    with pytest.raises(valve_scene.SceneError, match="arm6 robot's comfortable workspace"):
-        valve_scene.check_scene(scene, {"remote": load_robot("arm6")})  # z up to 0.50 m
-    valve_scene.check_scene(scene, {"local": load_robot("arm6")})  # the local side is as before
+    check_scene(scene)  # inside the Panda's box (z up to 0.65 m)
+    with pytest.raises(SceneError, match="arm6 robot's comfortable workspace"):
+        check_scene(scene, {"remote": load_robot("arm6")})  # z up to 0.50 m
+    check_scene(scene, {"local": load_robot("arm6")})  # the local side is as before
 
 
 def test_trials_are_reproducible_and_vary():
@@ -137,7 +140,7 @@ def test_trials_are_reproducible_and_vary():
 
 def test_task_script_turns_each_valve_about_its_axis():
     scene = valve_scene.load_scene("default")
-    targets = valve_scene.grasp_transforms(scene, "local")
+    targets = grasp_transforms(scene, "local")
     goals = valve_script.task_script(targets, scene, valves=[2])
     labels = [g.label for g in goals]
     assert labels == ["pregrasp", "approach", "close", "turn", "turn", "turn", "open", "retreat"]
@@ -150,7 +153,7 @@ def test_task_script_turns_each_valve_about_its_axis():
     assert np.isclose(np.rad2deg(angle_axis.angle()), scene.turn_deg)
     assert np.allclose(np.abs(angle_axis.axis()), [0, 0, 1], atol=1e-9)
     # And that equals the grasp of the valve turned by turn_deg.
-    expected = valve_scene.grasp_transforms(scene, "local", np.deg2rad(scene.turn_deg))[2]
+    expected = grasp_transforms(scene, "local", np.deg2rad(scene.turn_deg))[2]
     assert turned.IsNearlyEqualTo(expected, 1e-9)
     fast = valve_script.task_script(targets, scene, valves=[2], speed_scale=2.0)
     assert np.isclose(fast[0].duration_s, goals[0].duration_s / 2)
@@ -165,7 +168,7 @@ def test_direct_operator_aims_at_remote_valves_through_the_base_transform():
     mapping = valve_mappings.direct_mapping(scene)
     for X_l, X_r in zip(
         valve_script.operator_targets("direct", scene),
-        valve_scene.grasp_transforms(scene, "remote"),
+        grasp_transforms(scene, "remote"),
         strict=True,
     ):
         p, q = mapping.forward(X_l.translation(), X_l.rotation().ToQuaternion().wxyz())
@@ -185,10 +188,10 @@ def test_nn_mapping_is_cached_and_never_overwritten(tmp_path):
     stamp = path.stat().st_mtime_ns
     m2, info2 = valve_mappings.fit_mapping("nn", scene, cache_dir=tmp_path, nn_settings=settings)
     assert info2["cached"] and path.stat().st_mtime_ns == stamp
-    p = valve_scene.grasp_poses(scene)[0].positions
+    p = grasp_poses(scene)[0].positions
     assert np.allclose(
-        m1.forward(p, valve_scene.grasp_poses(scene)[0].quaternions)[0],
-        m2.forward(p, valve_scene.grasp_poses(scene)[0].quaternions)[0],
+        m1.forward(p, grasp_poses(scene)[0].quaternions)[0],
+        m2.forward(p, grasp_poses(scene)[0].quaternions)[0],
     )
     # A different scene is not served the first scene's mapping: it trains its own, which
     # meets its own grasp poses, and the first file stays as it was.
@@ -197,7 +200,7 @@ def test_nn_mapping_is_cached_and_never_overwritten(tmp_path):
     assert not info3["cached"] and info3["path"] != info1["path"]
     assert sorted(tmp_path.iterdir()) == sorted([path, tmp_path / info3["path"].split("/")[-1]])
     assert path.stat().st_mtime_ns == stamp
-    local, remote = valve_scene.grasp_poses(other)
+    local, remote = grasp_poses(other)
     p2, _ = m3.forward(local.positions, local.quaternions)
     assert np.linalg.norm(p2 - remote.positions, axis=1).mean() <= 1e-3
 
@@ -233,7 +236,7 @@ def test_make_config_puts_the_block_and_valves_in_the_side_configs():
         assert cfg.obstacles[0].size == sc.block_size
         assert cfg.obstacles[0].pose.transform().IsNearlyEqualTo(sc.block.transform(), 1e-12)
         assert [v.name for v in cfg.valves] == ["valve0", "valve1", "valve2", "valve3"]
-        for v, X_WV in zip(cfg.valves, valve_scene.valve_transforms(scene, side), strict=True):
+        for v, X_WV in zip(cfg.valves, valve_transforms(scene, side), strict=True):
             assert v.pose.transform().IsNearlyEqualTo(X_WV, 1e-12)
             assert np.isclose(v.params.friction_torque, 1.2 * scene.valve.friction_torque)
             assert v.params.damping == scene.valve.damping

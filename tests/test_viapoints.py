@@ -15,6 +15,14 @@ from drake_teleop.mappings.poses import check_fit_data
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import script as valve_script
 from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.scene_checks import check_scene
+from drake_teleop.tasks.valve.scene_config import SceneError
+from drake_teleop.tasks.valve.scene_geometry import (
+    base_transform,
+    fit_poses,
+    grasp_poses,
+    grasp_transforms,
+)
 
 #: Three oriented points and one via-point (last) whose "orientation target" is 100 degrees
 #: off: with weight 0 the fits must ignore it, with weight 1 they would have to meet it.
@@ -88,12 +96,12 @@ def test_all_points_free_leaves_the_orientation_alone():
 
 def test_viapoint_scene_fit_data_and_script():
     scene = valve_scene.load_scene("viapoint")
-    local, remote = valve_scene.fit_poses(scene)
+    local, remote = fit_poses(scene)
     assert len(local) == 5 and local.oriented.tolist() == [True] * 4 + [False]
     assert np.allclose(remote.positions[4], scene.via_points[0].remote)
     # The via-point asks for something the grasps alone would not give: a mapping fitted on
     # the four grasps takes the local via-point several centimetres from the remote one.
-    grasps_only = IterativeMapping.fit(*valve_scene.grasp_poses(scene))
+    grasps_only = IterativeMapping.fit(*grasp_poses(scene))
     p_via = grasps_only.forward(local.positions[4], quat.IDENTITY)[0]
     assert np.linalg.norm(p_via - remote.positions[4]) > 0.04
     goals = valve_script.task_script(
@@ -108,33 +116,33 @@ def test_viapoint_scene_fit_data_and_script():
     assert np.allclose(goals[k].X_WE.translation(), scene.via_points[0].local)
     # The direct baseline aims at the remote via-point carried back through the bases.
     direct = valve_script.operator_via_points("direct", scene)[0][0]
-    X = valve_scene.base_transform(scene)
+    X = base_transform(scene)
     assert np.allclose(X.multiply(direct), scene.via_points[0].remote)
 
 
 def test_bad_via_points_are_rejected():
     scene = valve_scene.load_scene("viapoint")
     scene.via_points[0].after_valve = 4
-    with pytest.raises(valve_scene.SceneError, match=r"via_points\[0\].after_valve"):
-        valve_scene.check_scene(scene)
+    with pytest.raises(SceneError, match=r"via_points\[0\].after_valve"):
+        check_scene(scene)
     scene = valve_scene.load_scene("viapoint")
     scene.via_points[0].remote = [0.9, 0.0, 0.4]
-    with pytest.raises(valve_scene.SceneError, match=r"via_points\[0\].remote .*workspace"):
-        valve_scene.check_scene(scene)
+    with pytest.raises(SceneError, match=r"via_points\[0\].remote .*workspace"):
+        check_scene(scene)
     scene = valve_scene.load_scene("viapoint")
-    scene.via_points[0].local = valve_scene.grasp_transforms(scene, "local")[1].translation()
-    with pytest.raises(valve_scene.SceneError, match="from local valve 1's grasp"):
-        valve_scene.check_scene(scene)
+    scene.via_points[0].local = grasp_transforms(scene, "local")[1].translation()
+    with pytest.raises(SceneError, match="from local valve 1's grasp"):
+        check_scene(scene)
     scene = valve_scene.load_scene("viapoint")
     scene.fit_points = "handles"
-    with pytest.raises(valve_scene.SceneError, match="fit_points must be one of"):
-        valve_scene.check_scene(scene)
+    with pytest.raises(SceneError, match="fit_points must be one of"):
+        check_scene(scene)
 
 
 def test_three_point_valves_fit_data():
     scene = valve_scene.load_scene("default")
     scene.fit_points = "axis_and_handle_ends"
-    local, remote = valve_scene.fit_poses(scene)
+    local, remote = fit_poses(scene)
     assert len(local) == 12 and local.oriented.all()
     # The two ends of each bar lie handle_length apart, centred on the grasp point.
     g = local.positions[:4]

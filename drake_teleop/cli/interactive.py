@@ -12,6 +12,7 @@ from drake_teleop.cli._output import prepare_out_dir
 from drake_teleop.common.manifest import Manifest
 from drake_teleop.interactive.session import build_session, run_session
 from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve.scene_config import SceneError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -75,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
         scene = valve_scene.load_scene(args.scene)
-    except valve_scene.SceneError as e:
+    except SceneError as e:
         return _fail(str(e))
     out = prepare_out_dir(args.out, args.force, command="interactive")
     from pydrake.common.yaml import yaml_dump_typed

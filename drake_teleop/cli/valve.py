@@ -33,7 +33,6 @@ from drake_teleop.common.manifest import (
     load_manifest,
 )
 from drake_teleop.hardware.options import add_interface_arguments
-from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.experiment import (
     load_experiment,
@@ -49,6 +48,8 @@ from drake_teleop.tasks.valve.experiment_config import (
     load_config_file,
 )
 from drake_teleop.tasks.valve.metrics import format_table
+from drake_teleop.tasks.valve.scene_checks import check_scene
+from drake_teleop.tasks.valve.scene_config import SceneError, ValveSceneConfig
 from drake_teleop.teleop.handles import RobotInterfaceError
 
 HELP = "valve-turning experiment: iterative vs NN vs direct mapping (paper Table II, Fig. 6)"
@@ -200,13 +201,13 @@ def _from_manifest(path: Path, given: dict):
         )
     config = load_config(cfg["experiment_yaml"], f"{path}: config.experiment_yaml")
     try:
-        scene = yaml_load_typed(schema=valve_scene.ValveSceneConfig, data=cfg["scene_yaml"])
+        scene = yaml_load_typed(schema=ValveSceneConfig, data=cfg["scene_yaml"])
         trial_params = [valve_trials.TrialParams(**t) for t in cfg["trials"]]
     except (KeyError, TypeError, RuntimeError) as e:
         raise ManifestError(f"{path}: config.scene_yaml / config.trials unreadable: {e}") from None
     try:
-        valve_scene.check_scene(scene)
-    except valve_scene.SceneError as e:
+        check_scene(scene)
+    except SceneError as e:
         raise ManifestError(f"{path}: config.scene_yaml: {e}") from None
     # Where the rerun writes, and how fast it runs, are this command line's.
     config.output = OutputConfig(use_cache=config.output.use_cache)

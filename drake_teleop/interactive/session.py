@@ -26,8 +26,9 @@ from drake_teleop.interactive.logs import (
 from drake_teleop.operators.meshcat_operator import MeshcatOperator
 from drake_teleop.operators.meshcat_operator_config import MeshcatOperatorConfig
 from drake_teleop.tasks.valve import fits as valve_mappings
-from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.scene_config import ValveSceneConfig
+from drake_teleop.tasks.valve.scene_geometry import cube_grid, grasp_transforms
 from drake_teleop.tasks.valve.trial_setup import (
     ReplayExtension,
     check_replay_paths,
@@ -66,7 +67,7 @@ class InteractiveSession:
     teleop: object
     operator: object
     meshcat: object
-    scene: valve_scene.ValveSceneConfig
+    scene: ValveSceneConfig
     method: str
     mapping: object
     fit_info: dict
@@ -75,7 +76,7 @@ class InteractiveSession:
 
 
 def build_session(
-    scene: valve_scene.ValveSceneConfig,
+    scene: ValveSceneConfig,
     method: str,
     meshcat,
     *,
@@ -150,10 +151,8 @@ def build_session(
     diagram = builder.Build()
     diagram.set_name("interactive_teleop")
 
-    center = np.mean(
-        [X.translation() for X in valve_scene.grasp_transforms(scene, "local")], axis=0
-    )
-    grid = valve_scene.cube_grid(center + [0.0, 0.0, 0.05], half_size=0.2, n=5)
+    center = np.mean([X.translation() for X in grasp_transforms(scene, "local")], axis=0)
+    grid = cube_grid(center + [0.0, 0.0, 0.05], half_size=0.2, n=5)
     draw_workspace_grid(meshcat, grid, mapping, config)
     return InteractiveSession(
         diagram=diagram,

@@ -24,7 +24,13 @@ import numpy as np
 from drake_teleop.mappings import quaternion as quat
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve.fits import fit_mapping
-from drake_teleop.tasks.valve.scene import ValveSceneConfig
+from drake_teleop.tasks.valve.scene_config import FIT_POINTS, SceneError, ValveSceneConfig
+from drake_teleop.tasks.valve.scene_geometry import (
+    fit_poses,
+    grasp_transforms,
+    handle_end_transforms,
+    transforms_to_poses,
+)
 
 
 def _angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -45,17 +51,14 @@ def turn_errors(mapping, scene: ValveSceneConfig, angles_deg=None) -> dict[str, 
     n = len(scene.local.valves)
     out = {k: np.zeros((n, len(angles_deg))) for k in ("ee", "bar", "pos")}
     for t, a in enumerate(np.deg2rad(angles_deg)):
-        local = valve_scene.transforms_to_poses(valve_scene.grasp_transforms(scene, "local", a))
-        remote = valve_scene.transforms_to_poses(valve_scene.grasp_transforms(scene, "remote", a))
+        local = transforms_to_poses(grasp_transforms(scene, "local", a))
+        remote = transforms_to_poses(grasp_transforms(scene, "remote", a))
         p2, q2 = mapping.forward(local.positions, local.quaternions)
         out["ee"][:, t] = quat.angle(q2, remote.quaternions)
         out["pos"][:, t] = np.linalg.norm(p2 - remote.positions, axis=1)
         ends = {
             side: np.array(
-                [
-                    [X.translation() for X in pair]
-                    for pair in valve_scene.handle_end_transforms(scene, side, a)
-                ]
+                [[X.translation() for X in pair] for pair in handle_end_transforms(scene, side, a)]
             )
             for side in ("local", "remote")
         }
@@ -77,12 +80,12 @@ def compare(scene: ValveSceneConfig, methods=("iterative", "nn"), *, progress=Fa
     the valves (fit without the NN cache; ``fit_s`` the fit report's training time)."""
     rows = []
     for method in methods:
-        for fit_points in valve_scene.FIT_POINTS:
+        for fit_points in FIT_POINTS:
             sc = copy.deepcopy(scene)
             sc.fit_points = fit_points
             mapping, _ = fit_mapping(method, sc, cache_dir=False, progress=progress)
             fit_s = mapping.fit_report.train_time_s
-            n_points = len(valve_scene.fit_poses(sc)[0])
+            n_points = len(fit_poses(sc)[0])
             rows.append((method, fit_points, n_points, fit_s, turn_errors(mapping, sc)))
     return rows
 
@@ -94,7 +97,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     try:
         scene = valve_scene.load_scene(args.scene)
-    except valve_scene.SceneError as e:
+    except SceneError as e:
         ap.error(str(e))
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     bad = [m for m in methods if m not in ("iterative", "nn")]

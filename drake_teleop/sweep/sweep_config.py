@@ -45,6 +45,7 @@ from drake_teleop.tasks.valve.experiment_config import (
     ValveExperimentConfig,
 )
 from drake_teleop.tasks.valve.fits import METHODS
+from drake_teleop.tasks.valve.scene_config import SceneError
 
 #: Top-level keys of a spec and what they hold.
 SPEC_KEYS = ("name", "scene", "methods", "trials", "seed", "valves", "grid")
@@ -261,7 +262,7 @@ def check_spec(raw, *, base: Path | None = None, where: str = "sweep spec") -> S
         ref = str(path) if path.suffix in (".yaml", ".yml") else s
         try:
             scene = valve_scene.load_scene(ref)
-        except valve_scene.SceneError as e:
+        except SceneError as e:
             raise SweepSpecError(f"scene {s!r}: {e}") from None
         resolved.append((ref, scene))
     methods = raw.get("methods", list(METHODS))

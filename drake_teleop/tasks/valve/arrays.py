@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import script as valve_script
+from drake_teleop.tasks.valve.scene_config import ValveSceneConfig
+from drake_teleop.tasks.valve.scene_geometry import grasp_transforms
 
 __all__ = [
     "fit_summary",
@@ -24,9 +25,7 @@ __all__ = [
 ]
 
 
-def trial_arrays(
-    logs: dict, scene: valve_scene.ValveSceneConfig, method: str, torque_limits: dict
-) -> dict:
+def trial_arrays(logs: dict, scene: ValveSceneConfig, method: str, torque_limits: dict) -> dict:
     """The arrays the metrics and plots use, from ``logs_to_dict``'s output.
 
     A side's valve angles come from its ``<side>_valve<i>_state`` logs; a side without
@@ -68,9 +67,7 @@ def trial_arrays(
         "remote_angles": angles["remote"],
         "tau_ratio": tau.max(axis=1),
         "valve_local": np.array([X.translation() for X in targets]),
-        "valve_remote": np.array(
-            [X.translation() for X in valve_scene.grasp_transforms(scene, "remote")]
-        ),
+        "valve_remote": np.array([X.translation() for X in grasp_transforms(scene, "remote")]),
         "waypoint": at("operator_waypoint")[:, 0],
         "q_remote": at("remote_ee_pose")[:, 3:],
         "q_local": logs["local_ee_pose"][:, 3:],

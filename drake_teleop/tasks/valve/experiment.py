@@ -40,6 +40,9 @@ from drake_teleop.tasks.valve.metrics import (
     PAPER_TABLE_II,
     summarize,
 )
+from drake_teleop.tasks.valve.scene_checks import check_scene
+from drake_teleop.tasks.valve.scene_config import SceneError, ValveSceneConfig
+from drake_teleop.tasks.valve.scene_geometry import cube_grid, grasp_transforms
 from drake_teleop.tasks.valve.trial import (
     fit_scene_mapping,
     run_trial,
@@ -68,7 +71,7 @@ def _machine() -> dict:
 
 def load_experiment(
     config: ValveExperimentConfig,
-    scene: valve_scene.ValveSceneConfig | None = None,
+    scene: ValveSceneConfig | None = None,
     robots: dict | None = None,
 ):
     """The scene and robots a config names, loaded and checked against each other.
@@ -110,11 +113,11 @@ def load_experiment(
     if scene is None:
         try:
             scene = valve_scene.load_scene(config.scene.name)
-        except valve_scene.SceneError as e:
+        except SceneError as e:
             raise config_error("scene.name", str(e)) from None
     try:
-        valve_scene.check_scene(scene, robots)  # against each side's robot's workspace
-    except valve_scene.SceneError as e:
+        check_scene(scene, robots)  # against each side's robot's workspace
+    except SceneError as e:
         raise config_error("scene.name", str(e)) from None
     n_valves = len(scene.local.valves)
     if config.scene.valves is not None and not 1 <= config.scene.valves <= n_valves:
@@ -136,7 +139,7 @@ def load_experiment(
 class _Run:
     """What every trial of one :func:`run_experiment` shares beside its config."""
 
-    scene: valve_scene.ValveSceneConfig
+    scene: ValveSceneConfig
     robots: dict
     out: Path
     trials: int
@@ -147,7 +150,7 @@ class _Run:
 def run_experiment(
     config: ValveExperimentConfig,
     *,
-    scene: valve_scene.ValveSceneConfig | None = None,
+    scene: ValveSceneConfig | None = None,
     robots: dict | None = None,
     trial_params: list[valve_trials.TrialParams] | None = None,
     trial_indices: list[int] | None = None,
@@ -355,16 +358,14 @@ def _save_traceback(out: Path, method: str, k: int) -> dict:
 
 
 def write_plots(
-    out: Path, scene: valve_scene.ValveSceneConfig, first_arrays: dict, mappings: dict
+    out: Path, scene: ValveSceneConfig, first_arrays: dict, mappings: dict
 ) -> list[Path]:
     """The PNG figures of one run (first trial of each method)."""
     from drake_teleop.tasks.valve import plots as P
 
     paths = []
-    center = np.mean(
-        [X.translation() for X in valve_scene.grasp_transforms(scene, "local")], axis=0
-    )
-    grid = valve_scene.cube_grid(center + [0.0, 0.0, 0.05], half_size=0.2, n=5)
+    center = np.mean([X.translation() for X in grasp_transforms(scene, "local")], axis=0)
+    grid = cube_grid(center + [0.0, 0.0, 0.05], half_size=0.2, n=5)
     for method, a in first_arrays.items():
         paths.append(
             P.plot_workspace_mapping(

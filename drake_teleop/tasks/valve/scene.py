@@ -1,75 +1,33 @@
-"""The valve-turning scene of the paper's Section VII: its schema, YAML I/O, checks and geometry.
+"""The valve-turning scenes of the paper's Section VII: the shipped ones (``scenes/*.yaml``),
+loading (checked) and saving.
 
 Each side (local, remote) has a robot (a Panda by default, any
 :class:`~drake_teleop.robots.RobotConfig`) and a block carrying four valves; the valves stand
 at different poses on the two sides. The mapping is fitted local -> remote on the four
-grasp poses (one per valve, ``N_s = 1``; :func:`grasp_poses`).
+grasp poses (one per valve, ``N_s = 1``;
+:func:`~drake_teleop.tasks.valve.scene_geometry.grasp_poses`).
 
-This module loads and saves scenes (shipped ones in ``scenes/*.yaml``) and gathers the
-scene's names: the schema is in :mod:`.valve_scene_config`, the checks in
-:mod:`.valve_scene_checks`, the geometry in :mod:`.valve_scene_geometry`; every name in
-``__all__`` is importable from here. Trial sampling is in :mod:`.valve_trials`, the
-mappings and their cache in :mod:`.valve_mappings`, the operator's script in
-:mod:`.valve_script`.
+The schema is in :mod:`.scene_config`, the checks in :mod:`.scene_checks`, the geometry in
+:mod:`.scene_geometry`; trial sampling is in :mod:`.trials`, the mappings and their cache in
+:mod:`.fits`, the operator's script in :mod:`.script`.
 """
 
 import os
 from pathlib import Path
 
+from pydrake.common.yaml import yaml_dump_typed
+
 from drake_teleop.common.config_io import load_typed
 from drake_teleop.common.io import write_text_atomic
-from drake_teleop.tasks.valve.scene_checks import (
-    HAND_SWEEP_RADIUS,
-    check_scene,
-)
+from drake_teleop.tasks.valve.scene_checks import check_scene
 from drake_teleop.tasks.valve.scene_config import (
-    FIT_POINTS,
     SceneError,
-    SceneEventConfig,
-    ValvePoseConfig,
     ValveSceneConfig,
-    ValveSideConfig,
-    ViaPointConfig,
-)
-from drake_teleop.tasks.valve.scene_geometry import (
-    base_transform,
-    block_transform,
-    cube_grid,
-    fit_poses,
-    grasp_poses,
-    grasp_transforms,
-    handle_end_transforms,
-    moving_box_config,
-    transforms_to_poses,
-    valve_transforms,
 )
 
-__all__ = [
-    "FIT_POINTS",
-    "HAND_SWEEP_RADIUS",
-    "SCENE_DIR",
-    "SceneError",
-    "SceneEventConfig",
-    "ValvePoseConfig",
-    "ValveSceneConfig",
-    "ValveSideConfig",
-    "ViaPointConfig",
-    "base_transform",
-    "block_transform",
-    "check_scene",
-    "cube_grid",
-    "fit_poses",
-    "grasp_poses",
-    "grasp_transforms",
-    "handle_end_transforms",
-    "load_scene",
-    "moving_box_config",
-    "save_scene",
-    "scene_names",
-    "transforms_to_poses",
-    "valve_transforms",
-]
+__all__ = ["SCENE_DIR", "load_scene", "save_scene", "scene_names"]
 
+#: The shipped scenes (``drake-teleop valve --scene NAME``).
 SCENE_DIR = Path(__file__).with_name("scenes")
 
 
@@ -103,8 +61,6 @@ def load_scene(name_or_file: str | os.PathLike = "default") -> ValveSceneConfig:
 
 def save_scene(scene: ValveSceneConfig, path, *, overwrite: bool = False) -> Path:
     """Write ``scene`` as YAML (refuses to replace an existing file unless ``overwrite``)."""
-    from pydrake.common.yaml import yaml_dump_typed
-
     path = Path(path)
     if path.exists() and not overwrite:
         raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")

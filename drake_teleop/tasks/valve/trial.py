@@ -23,7 +23,6 @@ from pathlib import Path
 from drake_teleop.hardware.options import RobotInterfaces
 from drake_teleop.robots import load_robot
 from drake_teleop.tasks.valve import fits as valve_mappings
-from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import script as valve_script
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.arrays import (
@@ -38,6 +37,9 @@ from drake_teleop.tasks.valve.experiment_config import (
     ValveExperimentConfig,
     fit_overrides,
 )
+from drake_teleop.tasks.valve.scene_checks import check_scene
+from drake_teleop.tasks.valve.scene_config import ValveSceneConfig
+from drake_teleop.tasks.valve.scene_geometry import grasp_transforms
 from drake_teleop.tasks.valve.trial_setup import (
     BLOCK_NAME,
     ReplayExtension,
@@ -100,7 +102,7 @@ def _refit_settings(config: ValveExperimentConfig, method: str) -> dict:
 
 
 def run_trial(
-    scene: valve_scene.ValveSceneConfig,
+    scene: ValveSceneConfig,
     method: str,
     trial: valve_trials.TrialParams,
     config: ValveExperimentConfig | None = None,
@@ -152,7 +154,7 @@ def run_trial(
         raise ValueError(f"unknown method {method!r}; choose from {valve_mappings.METHODS}")
     if robots is None:
         robots = {side: load_robot(getattr(cfg.robots, side)) for side in ("local", "remote")}
-    valve_scene.check_scene(scene, robots)
+    check_scene(scene, robots)
     sc = valve_trials.perturb_scene(scene, trial)
     if mapping is None:
         t0 = time.perf_counter()
@@ -190,7 +192,7 @@ def run_trial(
         )
 
     if camera:  # it aims at the grasps of the side it watches
-        goals = plan(valve_scene.grasp_transforms(sc, watched))
+        goals = plan(grasp_transforms(sc, watched))
     else:
         goals = plan(valve_script.operator_targets(method, sc))
     if sc.events and not camera:

@@ -18,13 +18,18 @@ import dataclasses
 import numpy as np
 
 from drake_teleop.operators.camera_config import CameraOperatorParams
-from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import script as valve_script
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.run_options import (
     RunConfig,
     check_reference_rate,
     parse_eval_latency,
+)
+from drake_teleop.tasks.valve.scene_config import ValveSceneConfig, ValveSideConfig
+from drake_teleop.tasks.valve.scene_geometry import (
+    base_transform,
+    moving_box_config,
+    valve_transforms,
 )
 from drake_teleop.teleop.replay import ReplayRecorder
 from drake_teleop.world.world import SceneExtension
@@ -117,7 +122,7 @@ def remote_start_configuration(config, mapping, X_WE_local):
 
 
 def make_config(
-    scene: valve_scene.ValveSceneConfig,
+    scene: ValveSceneConfig,
     method: str,
     mapping,
     trial: valve_trials.TrialParams,
@@ -165,7 +170,7 @@ def make_config(
         return PoseConfig(xyz=X.translation().tolist(), rpy_deg=rpy.tolist())
 
     def side(name: str, gain_scale):
-        s: valve_scene.ValveSideConfig = getattr(scene, name)
+        s: ValveSideConfig = getattr(scene, name)
         cfg = SideConfig(
             base=PoseConfig(xyz=list(s.base.xyz), rpy_deg=list(s.base.rpy_deg)),
             gain_scale=gain_scale,
@@ -178,7 +183,7 @@ def make_config(
             cfg.robot = copy.deepcopy(robot)
         if name == "remote" or has_local_valves(method):
             block = PoseConfig(xyz=list(s.block.xyz), rpy_deg=list(s.block.rpy_deg))
-            mb = valve_scene.moving_box_config(scene, name)
+            mb = moving_box_config(scene, name)
             if mb is None:
                 cfg.obstacles = [BoxConfig(size=list(s.block_size), pose=block, name=BLOCK_NAME)]
             else:  # the block moves during the task: a servoed body, valves riding on it
@@ -191,7 +196,7 @@ def make_config(
                     name=f"valve{i}",
                     on_moving_box=mb is not None,
                 )
-                for i, X_WV in enumerate(valve_scene.valve_transforms(scene, name))
+                for i, X_WV in enumerate(valve_transforms(scene, name))
             ]
         return cfg
 
@@ -238,7 +243,7 @@ def camera_operator_factory(sc, goals, watched: str, trial, camera: CameraOperat
         cam.error_scale *= cam.local_view_error_scale
         X_LW = RigidTransform()
     else:
-        X_LW = valve_scene.base_transform(sc).inverse()
+        X_LW = base_transform(sc).inverse()
     steps = valve_script.camera_steps(goals, sc)
 
     def make(builder, w):
