@@ -9,7 +9,7 @@ from drake_teleop.robots.control_plant import make_control_plant
 from drake_teleop.tasks.valve import fits as valve_mappings
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trials as valve_trials
-from drake_teleop.tasks.valve.trial import make_config
+from drake_teleop.tasks.valve.trial_setup import make_config
 from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
 from drake_teleop.teleop.sides import initial_finger
 

@@ -34,7 +34,6 @@ from drake_teleop.common.models import add_model_package
 from drake_teleop.robots.panda import (
     PANDA_ARM_URL,
     PANDA_FINGER_MAX,
-    PANDA_HAND_URL,
     PANDA_Q_HOME,
     PANDA_Q_MAX,
     PANDA_Q_MIN,
@@ -43,6 +42,7 @@ from drake_teleop.robots.panda import (
     X_HAND_TCP,
     add_panda,
 )
+from drake_teleop.robots.robot_functions import PANDA_HAND_URL
 from drake_teleop.world.valve_friction import (
     ValveFriction,
     add_valve_friction,

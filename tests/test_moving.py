@@ -27,6 +27,7 @@ from drake_teleop.tasks.valve.scene_geometry import (
     transforms_to_poses,
     valve_transforms,
 )
+from drake_teleop.tasks.valve.trial_setup import make_config
 from drake_teleop.world.moving_box import (
     box_transform,
     path_state,
@@ -90,7 +91,7 @@ def test_the_plant_moves_the_block_and_its_valves_along_the_path():
 
     scene = valve_scene.load_scene("default")
     scene.events = [_event()]
-    config, _ = valve_run.make_config(
+    config, _ = make_config(
         scene,
         "iterative",
         DirectMapping([1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0]),

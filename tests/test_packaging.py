@@ -62,7 +62,7 @@ _CHECK = r"""
 import json, sys
 import drake_teleop, drake_teleop_models
 from drake_teleop.common import models
-from drake_teleop.robots import panda
+from drake_teleop.robots import panda, robot_functions
 from drake_teleop.cli.main import main
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
@@ -70,7 +70,7 @@ from pydrake.multibody.plant import MultibodyPlant
 plant = MultibodyPlant(0.001)
 parser = Parser(plant)
 models.add_model_package(parser)
-for url in (panda.PANDA_ARM_URL, panda.PANDA_HAND_URL):
+for url in (panda.PANDA_ARM_URL, robot_functions.PANDA_HAND_URL):
     parser.AddModels(url=url)
 rc = main(["bilateral", "--duration", "0.2", "--no-plots", "--out", sys.argv[1]])
 print(json.dumps({

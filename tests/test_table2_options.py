@@ -191,7 +191,7 @@ def test_contact_approximation_reaches_both_plants():
     from drake_teleop.tasks.valve import scene as valve_scene
     from drake_teleop.tasks.valve import trials as valve_trials
     from drake_teleop.tasks.valve.run_options import CONTACT_APPROXIMATIONS
-    from drake_teleop.tasks.valve.trial import make_config
+    from drake_teleop.tasks.valve.trial_setup import make_config
 
     parser = argparse.ArgumentParser()
     valve_command.add_arguments(parser)
@@ -222,8 +222,8 @@ def test_option_parsers():
 
 
 def test_force_by_phase_averages_each_labelled_step():
+    from drake_teleop.tasks.valve.arrays import force_by_phase
     from drake_teleop.tasks.valve.script import SubGoal
-    from drake_teleop.tasks.valve.trial import force_by_phase
 
     goals = [SubGoal(None, False, 1, 0.01, 0.1, 1, 0, 0, lab) for lab in ("pregrasp", "turn")]
     goals.append(SubGoal(None, False, 1, 0.01, 0.1, 1, 0, 0, "turn"))

@@ -221,10 +221,7 @@ def test_unconverged_nn_mapping_is_not_cached(tmp_path):
 
 
 def test_make_config_puts_the_block_and_valves_in_the_side_configs():
-    from drake_teleop.tasks.valve.trial import (
-        BLOCK_NAME,
-        make_config,
-    )
+    from drake_teleop.tasks.valve.trial_setup import BLOCK_NAME, make_config
 
     scene = valve_scene.load_scene("default")
     trial = valve_trials.TrialParams(valve_friction_scale=1.2)

@@ -19,7 +19,6 @@ from collections.abc import Iterator
 from drake_teleop.common.errors import EXIT_INTERRUPTED
 
 __all__ = [
-    "EXIT_INTERRUPTED",
     "graceful_signals",
     "raise_if_requested",
     "requested",

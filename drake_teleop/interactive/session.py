@@ -19,9 +19,7 @@ import numpy as np
 
 from drake_teleop.common.io import savez_atomic, write_json_atomic, write_text_atomic
 from drake_teleop.interactive.logs import (
-    reference_response,
     session_summary,
-    sim_time_of,
 )
 from drake_teleop.operators.meshcat_operator import MeshcatOperator
 from drake_teleop.operators.meshcat_operator_config import MeshcatOperatorConfig
@@ -340,7 +338,5 @@ def run_session(
 __all__ = [
     "InteractiveSession",
     "build_session",
-    "reference_response",
     "run_session",
-    "sim_time_of",
 ]

@@ -13,7 +13,6 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
 
 # The layer's joint-space part, re-exported here with the rest of the layer.
-from drake_teleop.control.torque_guard import TorqueGuard
 from drake_teleop.mappings import quaternion as quat
 
 #: Modes of :class:`ReferenceSafety`.
@@ -355,5 +354,4 @@ __all__ = [
     "TRACKING",
     "MappingFaultGuard",
     "ReferenceSafety",
-    "TorqueGuard",
 ]

@@ -387,4 +387,4 @@ class CameraOperator(LeafSystem):
         )
 
 
-__all__ = ["LABELS", "CameraOperator", "CameraStep"]
+__all__ = ["CameraOperator"]

@@ -26,8 +26,6 @@ from drake_teleop.operators.hand import (
     TARGET_SIZE,
     HandSpring,
     declare_progress_ports,
-    operator_gains,
-    operator_wrench,
 )
 from drake_teleop.operators.scripted_config import (
     OperatorParams,
@@ -317,4 +315,4 @@ class ScriptedOperator(LeafSystem):
         min_jerk_target(*self._segment.Eval(context), context.get_time(), value.get_mutable_value())
 
 
-__all__ = ["ScriptState", "ScriptedOperator", "operator_gains", "operator_wrench"]
+__all__ = ["ScriptState", "ScriptedOperator"]

@@ -22,12 +22,12 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_teleop.robots.robot_files import load_robot
 from drake_teleop.robots.robot_functions import (
-    PANDA_HAND_URL,
     RobotHandles,
     add_robot,
 )
 
-#: Our model of the Panda arm (the hand is :data:`PANDA_HAND_URL`).
+#: Our model of the Panda arm (the hand is
+#: :data:`~drake_teleop.robots.robot_functions.PANDA_HAND_URL`).
 PANDA_ARM_URL = "package://drake_teleop_models/panda/panda_arm.urdf"
 
 PANDA_ARM_JOINTS: tuple[str, ...] = tuple(f"panda_joint{i}" for i in range(1, 8))
@@ -95,7 +95,6 @@ __all__ = [
     "PANDA_FINGER_MAX",
     "PANDA_FINGER_MIN",
     "PANDA_FINGER_V_MAX",
-    "PANDA_HAND_URL",
     "PANDA_Q_HOME",
     "PANDA_Q_MAX",
     "PANDA_Q_MIN",
