@@ -99,7 +99,7 @@ def main(argv=None) -> None:
     if not args.seconds > 0:
         ap.error(f"--seconds must be > 0, got {args.seconds}")
     from drake_teleop.control import impedance
-    from drake_teleop.tasks.valve import fits as valve_mappings
+    from drake_teleop.tasks.valve import fits as valve_fits
     from drake_teleop.tasks.valve import scene as valve_scene
     from drake_teleop.tasks.valve import trials as valve_trials
     from drake_teleop.tasks.valve.experiment_config import (
@@ -110,9 +110,7 @@ def main(argv=None) -> None:
 
     scene = valve_scene.load_scene("default")
     trial = valve_trials.sample_trials(1, 0)[0]
-    mapping, info = valve_mappings.fit_mapping(
-        args.method, valve_trials.perturb_scene(scene, trial)
-    )
+    mapping, info = valve_fits.fit_mapping(args.method, valve_trials.perturb_scene(scene, trial))
     kw = dict(mapping=mapping, fit_info=info)
     one_valve = ValveExperimentConfig(scene=SceneChoiceConfig(valves=1))
     run_trial(scene, args.method, trial, one_valve, t_max=0.5, **kw)  # warm-up

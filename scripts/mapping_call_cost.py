@@ -38,7 +38,7 @@ def main(argv=None) -> None:
     bad = sorted(set(args.methods) - {"iterative", "nn", "direct"})
     if bad:
         ap.error(f"unknown method {bad[0]!r} (iterative, nn, direct)")
-    from drake_teleop.tasks.valve import fits as valve_mappings
+    from drake_teleop.tasks.valve import fits as valve_fits
     from drake_teleop.tasks.valve import scene as valve_scene
     from drake_teleop.tasks.valve import trials as valve_trials
 
@@ -50,7 +50,7 @@ def main(argv=None) -> None:
     Q /= np.linalg.norm(Q, axis=1, keepdims=True)
     V, W = 0.1 * rng.standard_normal((2, 500, 3))
     for method in args.methods:
-        mapping, _ = valve_mappings.fit_mapping(method, valve_trials.perturb_scene(scene, trial))
+        mapping, _ = valve_fits.fit_mapping(method, valve_trials.perturb_scene(scene, trial))
         fwd = _per_call_us(mapping.forward_with_velocity, (P, Q, V, W))
         bwd = _per_call_us(mapping.backward_with_velocity, (P, Q, V, W))
         print(

@@ -35,7 +35,7 @@ def main(argv=None) -> None:
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import PortDataType
 
-    from drake_teleop.tasks.valve import fits as valve_mappings
+    from drake_teleop.tasks.valve import fits as valve_fits
     from drake_teleop.tasks.valve import scene as valve_scene
     from drake_teleop.tasks.valve import trials as valve_trials
     from drake_teleop.tasks.valve.trial import run_trial
@@ -59,9 +59,7 @@ def main(argv=None) -> None:
     bilateral.MakeBilateralTeleopDiagram = capture
     scene = valve_scene.load_scene("default")
     trial = valve_trials.sample_trials(1, 0)[0]
-    mapping, info = valve_mappings.fit_mapping(
-        args.method, valve_trials.perturb_scene(scene, trial)
-    )
+    mapping, info = valve_fits.fit_mapping(args.method, valve_trials.perturb_scene(scene, trial))
     run_trial(scene, args.method, trial, mapping=mapping, fit_info=info, t_max=args.t)
     sim = captured["sim"]
     root = sim.get_mutable_context()

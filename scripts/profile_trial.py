@@ -20,7 +20,7 @@ def main(argv=None) -> None:
     ap.add_argument("method", choices=["iterative", "nn", "direct"])
     ap.add_argument("seconds", type=float)
     args = ap.parse_args(argv)
-    from drake_teleop.tasks.valve import fits as valve_mappings
+    from drake_teleop.tasks.valve import fits as valve_fits
     from drake_teleop.tasks.valve import scene as valve_scene
     from drake_teleop.tasks.valve import trials as valve_trials
     from drake_teleop.tasks.valve.experiment_config import (
@@ -31,9 +31,7 @@ def main(argv=None) -> None:
 
     scene = valve_scene.load_scene("default")
     trial = valve_trials.sample_trials(1, 0)[0]
-    mapping, info = valve_mappings.fit_mapping(
-        args.method, valve_trials.perturb_scene(scene, trial)
-    )
+    mapping, info = valve_fits.fit_mapping(args.method, valve_trials.perturb_scene(scene, trial))
     one_valve = ValveExperimentConfig(scene=SceneChoiceConfig(valves=1))
     run_trial(scene, args.method, trial, one_valve, mapping=mapping, fit_info=info, t_max=0.5)
     profile = cProfile.Profile()

@@ -28,16 +28,14 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     if args.t_max is not None and not args.t_max > 0:
         ap.error(f"--t-max must be > 0 s, got {args.t_max}")
-    from drake_teleop.tasks.valve import fits as valve_mappings
+    from drake_teleop.tasks.valve import fits as valve_fits
     from drake_teleop.tasks.valve import scene as valve_scene
     from drake_teleop.tasks.valve import trials as valve_trials
     from drake_teleop.tasks.valve.trial import run_trial
 
     scene = valve_scene.load_scene("default")
     trial = valve_trials.sample_trials(1, 0)[0]
-    mapping, info = valve_mappings.fit_mapping(
-        args.method, valve_trials.perturb_scene(scene, trial)
-    )
+    mapping, info = valve_fits.fit_mapping(args.method, valve_trials.perturb_scene(scene, trial))
 
     def hook(config):
         config.discrete_contact_approximation = args.contact_approximation

@@ -6,7 +6,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 
 from drake_teleop.robots import load_robot
 from drake_teleop.robots.control_plant import make_control_plant
-from drake_teleop.tasks.valve import fits as valve_mappings
+from drake_teleop.tasks.valve import fits as valve_fits
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.trial_setup import make_config
@@ -31,7 +31,7 @@ def _terms(plant, context, arm, frame, x):
 def test_the_arm_terms_equal_the_world_plants(robot):
     # The valve world: four valves and the block in the remote plant, other trees.
     scene = valve_scene.load_scene("default")
-    mapping = valve_mappings.direct_mapping(scene)
+    mapping = valve_fits.direct_mapping(scene)
     robots = {"remote": load_robot(robot)}
     config, _ = make_config(scene, "direct", mapping, valve_trials.TrialParams(), robots=robots)
     world = MakeBilateralTeleopDiagram(config, mapping)

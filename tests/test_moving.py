@@ -10,7 +10,6 @@ from pydrake.math import RigidTransform, RotationMatrix
 from drake_teleop.common.pose_config import PoseConfig
 from drake_teleop.mappings import DirectMapping
 from drake_teleop.tasks.valve import scene as valve_scene
-from drake_teleop.tasks.valve import trial as valve_run
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.experiment_config import (
     OutputConfig,
@@ -27,6 +26,7 @@ from drake_teleop.tasks.valve.scene_geometry import (
     transforms_to_poses,
     valve_transforms,
 )
+from drake_teleop.tasks.valve.trial import run_trial
 from drake_teleop.tasks.valve.trial_setup import make_config
 from drake_teleop.world.moving_box import (
     box_transform,
@@ -133,7 +133,7 @@ def test_one_valve_task_after_the_remote_block_moved(method):
     (direct), and the remote valve still turns."""
     scene = valve_scene.load_scene("default")
     scene.events = [_event(time_s=0.3, duration_s=1.0)]
-    metrics, _, _ = valve_run.run_trial(scene, method, valve_trials.TrialParams(), _ONE_VALVE)
+    metrics, _, _ = run_trial(scene, method, valve_trials.TrialParams(), _ONE_VALVE)
     assert metrics["done"] and metrics["timeouts"] == 0
     assert metrics["remote_valve_angles_deg"][0] >= 85.0
     if method == "direct":
@@ -158,9 +158,7 @@ def test_operator_waits_at_the_pregrasp_until_the_swap_is_over():
     swap has blended in; the valve still turns."""
     scene = valve_scene.load_scene("default")
     scene.events = [_event(time_s=1.6, duration_s=0.5)]
-    metrics, _, logs = valve_run.run_trial(
-        scene, "iterative", valve_trials.TrialParams(), _ONE_VALVE
-    )
+    metrics, _, logs = run_trial(scene, "iterative", valve_trials.TrialParams(), _ONE_VALVE)
     assert metrics["done"] and metrics["timeouts"] == 0
     assert metrics["remote_valve_angles_deg"][0] >= 85.0
     assert metrics["operator_wait_s"] > 0.1

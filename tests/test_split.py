@@ -16,7 +16,7 @@ from drake_teleop.link.link_config import (
     ChannelConfig,
     SafetyConfig,
 )
-from drake_teleop.tasks.valve import fits as valve_mappings
+from drake_teleop.tasks.valve import fits as valve_fits
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import script as valve_script
 from drake_teleop.tasks.valve import trials as valve_trials
@@ -28,7 +28,7 @@ from drake_teleop.tasks.valve.experiment_config import (
 from drake_teleop.tasks.valve.run_options import RunConfig
 from drake_teleop.tasks.valve.trial import run_trial
 from drake_teleop.tasks.valve.trial_setup import make_config
-from drake_teleop.teleop import split as bilateral_split
+from drake_teleop.teleop import split as teleop_split
 from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
 from drake_teleop.teleop.split import (
     SplitError,
@@ -49,7 +49,7 @@ def setups():
     trial = valve_trials.sample_trials(1, 0)[0]
     out = {}
     for method in ("iterative", "direct"):
-        out[method] = valve_mappings.fit_mapping(method, valve_trials.perturb_scene(scene, trial))
+        out[method] = valve_fits.fit_mapping(method, valve_trials.perturb_scene(scene, trial))
     return scene, trial, out
 
 
@@ -126,7 +126,7 @@ def test_partition_of_the_trial_diagram(setups, monkeypatch):
         seen.update(partition(builder, plants))
         return dict(seen)
 
-    monkeypatch.setattr(bilateral_split, "partition", spy)
+    monkeypatch.setattr(teleop_split, "partition", spy)
     half = MakeBilateralTeleopDiagram(config, mapping, script=script, half="local")
     # Each side's senders stay with it; each receiver (channel) goes with its consumer.
     expect = {

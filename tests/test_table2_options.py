@@ -187,7 +187,7 @@ def test_contact_approximation_reaches_both_plants():
     import argparse
 
     from drake_teleop.cli import valve as valve_command
-    from drake_teleop.tasks.valve import fits as valve_mappings
+    from drake_teleop.tasks.valve import fits as valve_fits
     from drake_teleop.tasks.valve import scene as valve_scene
     from drake_teleop.tasks.valve import trials as valve_trials
     from drake_teleop.tasks.valve.run_options import CONTACT_APPROXIMATIONS
@@ -201,7 +201,7 @@ def test_contact_approximation_reaches_both_plants():
     config, _, _ = valve_command.resolve_config(args)
     scene = valve_scene.load_scene("default")
     trial = valve_trials.TrialParams()
-    mapping = valve_mappings.direct_mapping(scene)
+    mapping = valve_fits.direct_mapping(scene)
     bilateral, _ = make_config(scene, "direct", mapping, trial, run=config.run)
     handles = MakeBilateralTeleopDiagram(bilateral, mapping)
     for side in ("local", "remote"):

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from drake_teleop.cli import main as cli
-from drake_teleop.tasks.valve import fits as valve_mappings
+from drake_teleop.tasks.valve import fits as valve_fits
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import script as valve_script
 from drake_teleop.tasks.valve import trials as valve_trials
@@ -165,7 +165,7 @@ def test_direct_operator_aims_at_remote_valves_through_the_base_transform():
     scene = valve_scene.load_scene("default")
     scene.remote.base.xyz = [0.1, -0.2, 0.0]
     scene.remote.base.rpy_deg = [0.0, 0.0, 15.0]
-    mapping = valve_mappings.direct_mapping(scene)
+    mapping = valve_fits.direct_mapping(scene)
     for X_l, X_r in zip(
         valve_script.operator_targets("direct", scene),
         grasp_transforms(scene, "remote"),
@@ -181,12 +181,12 @@ def test_direct_operator_aims_at_remote_valves_through_the_base_transform():
 def test_nn_mapping_is_cached_and_never_overwritten(tmp_path):
     scene = valve_scene.load_scene("default")
     settings = {"max_seconds": 30.0}
-    m1, info1 = valve_mappings.fit_mapping("nn", scene, cache_dir=tmp_path, nn_settings=settings)
+    m1, info1 = valve_fits.fit_mapping("nn", scene, cache_dir=tmp_path, nn_settings=settings)
     assert not info1["cached"]
     path = tmp_path / info1["path"].split("/")[-1]
     assert path.is_file()
     stamp = path.stat().st_mtime_ns
-    m2, info2 = valve_mappings.fit_mapping("nn", scene, cache_dir=tmp_path, nn_settings=settings)
+    m2, info2 = valve_fits.fit_mapping("nn", scene, cache_dir=tmp_path, nn_settings=settings)
     assert info2["cached"] and path.stat().st_mtime_ns == stamp
     p = grasp_poses(scene)[0].positions
     assert np.allclose(
@@ -196,7 +196,7 @@ def test_nn_mapping_is_cached_and_never_overwritten(tmp_path):
     # A different scene is not served the first scene's mapping: it trains its own, which
     # meets its own grasp poses, and the first file stays as it was.
     other = valve_trials.perturb_scene(scene, valve_trials.sample_trials(1, seed=1)[0])
-    m3, info3 = valve_mappings.fit_mapping("nn", other, cache_dir=tmp_path, nn_settings=settings)
+    m3, info3 = valve_fits.fit_mapping("nn", other, cache_dir=tmp_path, nn_settings=settings)
     assert not info3["cached"] and info3["path"] != info1["path"]
     assert sorted(tmp_path.iterdir()) == sorted([path, tmp_path / info3["path"].split("/")[-1]])
     assert path.stat().st_mtime_ns == stamp
@@ -212,9 +212,7 @@ def test_unconverged_nn_mapping_is_not_cached(tmp_path):
     settings = {"max_steps": 5}
     for _ in range(2):
         with pytest.warns(RuntimeWarning, match="max_steps=5"):
-            m, info = valve_mappings.fit_mapping(
-                "nn", scene, cache_dir=tmp_path, nn_settings=settings
-            )
+            m, info = valve_fits.fit_mapping("nn", scene, cache_dir=tmp_path, nn_settings=settings)
         assert not m.fit_report.converged
         assert not info["cached"] and info["path"] is None
     assert list(tmp_path.iterdir()) == []
@@ -225,7 +223,7 @@ def test_make_config_puts_the_block_and_valves_in_the_side_configs():
 
     scene = valve_scene.load_scene("default")
     trial = valve_trials.TrialParams(valve_friction_scale=1.2)
-    mapping = valve_mappings.direct_mapping(scene)
+    mapping = valve_fits.direct_mapping(scene)
     config, _ = make_config(scene, "iterative", mapping, trial)
     for side in ("local", "remote"):
         cfg, sc = getattr(config, side), getattr(scene, side)
@@ -283,7 +281,7 @@ def test_trial_metrics_on_synthetic_arrays():
 
 def test_summary_json_has_every_key(one_valve_run):
     out, summary, _ = one_valve_run
-    assert set(summary["methods"]) == set(valve_mappings.METHODS)
+    assert set(summary["methods"]) == set(valve_fits.METHODS)
     for method, entry in summary["methods"].items():
         missing = set(SUMMARY_KEYS) - set(entry)
         assert not missing, (method, missing)
@@ -303,7 +301,7 @@ def test_summary_json_has_every_key(one_valve_run):
         "operator_force.png",
     ):
         assert (out / name).stat().st_size > 10_000, name
-    for method in valve_mappings.METHODS:  # the self-contained Meshcat replays
+    for method in valve_fits.METHODS:  # the self-contained Meshcat replays
         html = (out / f"replay_{method}.html").read_text()
         assert len(html) > 100_000 and "set_animation" in html
     logs = np.load(out / "logs" / "iterative_trial0.npz")
@@ -311,7 +309,7 @@ def test_summary_json_has_every_key(one_valve_run):
     assert logs["arrays_force"].shape[1] == 3
 
 
-@pytest.mark.parametrize("method", valve_mappings.METHODS)
+@pytest.mark.parametrize("method", valve_fits.METHODS)
 def test_one_valve_task(one_valve_run, method):
     _, summary, _ = one_valve_run
     trial = summary["trial_metrics"][method][0]

@@ -23,7 +23,7 @@ from drake_teleop.interactive.logs import (
 )
 from drake_teleop.operators.meshcat_operator import MeshcatOperator
 from drake_teleop.operators.meshcat_operator_config import MeshcatOperatorConfig
-from drake_teleop.tasks.valve import fits as valve_mappings
+from drake_teleop.tasks.valve import fits as valve_fits
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.scene_config import ValveSceneConfig
 from drake_teleop.tasks.valve.scene_geometry import cube_grid, grasp_transforms
@@ -96,10 +96,10 @@ def build_session(
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
-    if method not in valve_mappings.METHODS:
-        raise ValueError(f"unknown method {method!r}; choose from {valve_mappings.METHODS}")
+    if method not in valve_fits.METHODS:
+        raise ValueError(f"unknown method {method!r}; choose from {valve_fits.METHODS}")
     t0 = time.perf_counter()
-    mapping, fit_info = valve_mappings.fit_mapping(
+    mapping, fit_info = valve_fits.fit_mapping(
         method, scene, cache_dir=None if use_cache else False
     )
     fit_info = {**fit_info, "fit_wall_s": time.perf_counter() - t0}

@@ -83,7 +83,7 @@ class CommunicationChannel(LeafSystem):
             ``stream``.
         sample_lag: the sender's sample is taken this long after each sample time
             ``k * period`` (s, under half the period) and stamped with that time; a diagram
-            cut into halves (``scenarios.bilateral_split``) needs the input's value to
+            cut into halves (``drake_teleop.teleop.split``) needs the input's value to
             arrive from the other half in between. 0 (the default) samples at
             ``k * period``.
     """

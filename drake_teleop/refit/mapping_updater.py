@@ -112,7 +112,7 @@ class MappingUpdater(LeafSystem):
 
     Args:
         initial: the mapping fitted on ``initial_local`` / ``initial_remote``.
-        fit: how a new mapping is made (``valve_mappings.refit_function``).
+        fit: how a new mapping is made (e.g. :func:`drake_teleop.tasks.valve.fits.refit_function`).
         initial_local, initial_remote: the objects' poses ``initial`` was fitted on.
         extra_local, extra_remote: fixed points appended to every re-fit's data.
         config: thresholds, window, latency.

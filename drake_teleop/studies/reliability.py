@@ -27,7 +27,7 @@ from drake_teleop.link.link_config import (
 )
 from drake_teleop.mappings import DirectMapping
 from drake_teleop.robots.panda import PANDA_TAU_MAX
-from drake_teleop.tasks.valve import fits as valve_mappings
+from drake_teleop.tasks.valve import fits as valve_fits
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.experiment_config import (
@@ -181,7 +181,7 @@ def run_study(out: Path, *, quick: bool = False, progress: bool = True) -> dict:
     scene = valve_scene.load_scene("default")
     trial = valve_trials.sample_trials(1, 0)[0]
     sc = valve_trials.perturb_scene(scene, trial)
-    mapping, info = valve_mappings.fit_mapping("iterative", sc)
+    mapping, info = valve_fits.fit_mapping("iterative", sc)
     rows = study_rows(quick)
     modes = ("none", "limiter", "engage")
     bar = tqdm(total=len(rows) + len(modes), desc="reliability", unit="run", disable=not progress)

@@ -40,7 +40,7 @@ from pydrake.systems.primitives import PassThrough, ZeroOrderHold
 
 from drake_teleop.hardware.interface_config import FakeDriverConfig
 from drake_teleop.hardware.operator_torques import WrenchToJointTorques
-from drake_teleop.link import link_functions as bilateral_link
+from drake_teleop.link import link_functions
 from drake_teleop.mappings.base import Mapping
 from drake_teleop.operators.scripted import ScriptedOperator
 from drake_teleop.operators.scripted_config import Waypoint
@@ -117,8 +117,8 @@ def MakeBilateralTeleopDiagram(
             operator's; it wires any other inputs itself (e.g. the camera operator's view
             of the remote side).
         half: ``"local"`` or ``"remote"``: build only that side's half of the diagram,
-            its cut signals exported (:mod:`.bilateral_split`; simulated sides with a
-            script only). :class:`~.bilateral_split_run.ParallelSides` runs two halves.
+            its cut signals exported (:mod:`.split`; simulated sides with a script
+            only). :class:`~.split_run.ParallelSides` runs two halves.
 
     An ``lcm`` side has no simulated plant (unless faked): :class:`PandaLcmArm` feeds
     the controller the measured state from the driver's status messages and publishes its
@@ -200,14 +200,14 @@ def MakeBilateralTeleopDiagram(
             controllers[src].GetOutputPort("ee_velocity"), mapper.GetInputPort("ee_velocity")
         )
     if config.safety.enabled:
-        # Guards, channels, safety and feedback (see bilateral_link).
-        link = bilateral_link.add_reference_paths(
+        # Guards, channels, safety and feedback (link.link_functions).
+        link = link_functions.add_reference_paths(
             builder, config, {"remote": fwd, "local": bwd}, controllers, holds, add, lag
         )
     else:
-        link = bilateral_link.LinkHandles()
+        link = link_functions.LinkHandles()
         for mapper, dst in ((fwd, "remote"), (bwd, "local")):
-            hold = bilateral_link.latent_hold(config)
+            hold = link_functions.latent_hold(config)
             if hold is not None:
                 # Evaluation takes time: one hold for pose and velocity, which are
                 # computed together (the default, no latency, keeps the two holds).
@@ -310,7 +310,7 @@ def MakeBilateralTeleopDiagram(
         holds["remote_gripper_command"] = width_hold
         builder.Connect(width_port, width_hold.get_input_port())
         if config.safety.enabled:
-            bilateral_link.add_gripper_channel(
+            link_functions.add_gripper_channel(
                 builder, config, width_port, width_inputs["remote"], link, add, lag
             )
         else:

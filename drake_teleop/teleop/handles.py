@@ -13,7 +13,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_teleop.common import interrupt
-from drake_teleop.link import link_functions as bilateral_link
+from drake_teleop.link import link_functions
 from drake_teleop.link.reference_hold import LatentReferenceHold
 from drake_teleop.operators.scripted import ScriptedOperator
 from drake_teleop.teleop.bilateral_config import (
@@ -100,7 +100,7 @@ class BilateralTeleopDiagram:
     lcm_arms: dict = field(default_factory=dict)
     lcms: dict = field(default_factory=dict)
     meshcat: Meshcat | None = None
-    link: bilateral_link.LinkHandles = field(default_factory=bilateral_link.LinkHandles)
+    link: link_functions.LinkHandles = field(default_factory=link_functions.LinkHandles)
     cuts: object = None
 
     def initialize_holds(self, root_context) -> None:
@@ -223,7 +223,7 @@ def add_loggers(
             log(port, f"{side}_ee_{what}", config.log_period)
             # What the controller tracks (after the channel and the safety layer).
             ref = reference_ports.get(f"{side}_reference_{what}") or (
-                bilateral_link.controller_reference_port(link, side, what, holds)
+                link_functions.controller_reference_port(link, side, what, holds)
             )
             builder.ExportOutput(ref, f"{side}_reference_{what}")
             log(ref, f"{side}_reference_{what}", config.reference_log_period)

@@ -17,7 +17,7 @@ from drake_teleop.control.gripper import GripperController
 from drake_teleop.control.impedance import CartesianImpedanceController
 from drake_teleop.hardware.fake_driver import add_fake_panda_driver
 from drake_teleop.hardware.lcm_side import add_lcm_side
-from drake_teleop.link import link_functions as bilateral_link
+from drake_teleop.link import link_functions
 from drake_teleop.robots.control_plant import make_control_plant
 from drake_teleop.robots.panda import PANDA_FINGER_MAX
 from drake_teleop.teleop.bilateral_config import (
@@ -196,8 +196,8 @@ def add_sides(
             )
             builder.Connect(total.get_output_port(), torque_dest)
             torque_dest = total.get_input_port(0)
-        if config.safety.enabled:  # torque-rate limit and joint walls (bilateral_link)
-            bilateral_link.add_torque_guard(
+        if config.safety.enabled:  # torque-rate limit and joint walls (link.link_functions)
+            link_functions.add_torque_guard(
                 builder,
                 config,
                 model_plant,

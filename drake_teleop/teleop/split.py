@@ -21,7 +21,7 @@ hold's offset), stamping their packets with the sample time itself.
 :func:`partition` assigns each system of a built-up :class:`DiagramBuilder` to a side,
 :func:`keep_half` removes the other side's systems and exports the cut ports
 (:func:`cut_to_half` also keeps the handles of the side's systems);
-:class:`~.bilateral_split_run.ParallelSides` runs the two halves in lockstep.
+:class:`~.split_run.ParallelSides` runs the two halves in lockstep.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The two halves of the bilateral diagram simulated in lockstep, on two cores.
 
-:class:`ParallelSides` builds the local half (:mod:`.bilateral_split`) in this process
+:class:`ParallelSides` builds the local half (:mod:`.split`) in this process
 and the remote half in a forked worker process; each has its own ``Simulator``. They
 step in parallel from one exchange to the next, ``SAMPLE_LAG / 2`` after each sample time
 of the cut signals (every ``reference_period``): each half has captured what it sends at
