@@ -1,9 +1,12 @@
 """The benchmark command runs end to end and reports what it claims."""
 
+import pytest
+
 from drake_teleop.cli import bench
 from drake_teleop.cli import main as cli
 
 
+@pytest.mark.slow
 def test_bench_prints_table_and_paper_figures(capsys):
     rc = bench.main(["--ns", "1", "2", "--repeats", "5", "--train-repeats", "1", "--markdown"])
     out = capsys.readouterr().out

@@ -42,6 +42,7 @@ def _push_down_script(config, depth=0.10):
     return [Waypoint(X1, duration_s=1.5, position_tolerance=0.005, timeout_s=1.5)]
 
 
+@pytest.mark.slow
 def test_without_operator_both_robots_stay_still():
     handles, logs = _simulate(BilateralTeleopConfig(), IDENTITY, None, 1.0)
     for side in ("local", "remote"):
@@ -57,6 +58,7 @@ def free_push():
     return _simulate(config, IDENTITY, _push_down_script(config), 3.0)
 
 
+@pytest.mark.slow
 def test_remote_follows_the_pushed_local_robot(free_push):
     handles, logs = free_push
     local = logs["local_ee_pose"][:, :3]
@@ -74,6 +76,7 @@ def test_remote_follows_the_pushed_local_robot(free_push):
     assert logs["operator_waypoint"][-1, 0] == 1  # the push was completed
 
 
+@pytest.mark.slow
 def test_blocked_remote_robot_is_felt_by_the_operator(free_push):
     config = BilateralTeleopConfig()
     X0 = ee_pose(config.remote)
@@ -101,6 +104,7 @@ def test_blocked_remote_robot_is_felt_by_the_operator(free_push):
     assert blocked["local_ee_pose"][-1, 2] > free["local_ee_pose"][-1, 2] + 0.005
 
 
+@pytest.mark.slow
 def test_references_change_only_at_hold_instants(free_push):
     _, logs = free_push
     for name in ("remote_reference_pose", "local_reference_pose", "remote_reference_velocity"):
@@ -132,7 +136,15 @@ MAPPING_KINDS = {
 }
 
 
-@pytest.mark.parametrize("kind,make", MAPPING_KINDS.items(), ids=list(MAPPING_KINDS))
+@pytest.mark.parametrize(
+    "kind,make",
+    # The flow's training takes seconds: the fast tier builds the diagram with the others.
+    [
+        pytest.param(k, f, marks=[pytest.mark.slow] if k == "flow" else [])
+        for k, f in MAPPING_KINDS.items()
+    ],
+    ids=list(MAPPING_KINDS),
+)
 def test_diagram_builds_and_runs_for_each_mapping_kind(kind, make):
     mapping = make()
     assert mapping.kind == kind
@@ -247,6 +259,7 @@ def test_valves_and_extensions_are_added_and_logged():
     assert abs(rate[-1]) < 1e-2
 
 
+@pytest.mark.slow
 def test_bilateral_command_writes_outputs_and_refuses_to_overwrite(tmp_path, capsys):
     import json
 

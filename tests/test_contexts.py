@@ -81,6 +81,7 @@ def _alone(config, mapping, script):
     )
 
 
+@pytest.mark.slow
 def test_two_simulators_of_one_diagram_advanced_in_turns_match_running_alone(setup):
     config, mapping, script_a, script_b = setup
     alone_a = _alone(config, mapping, script_a)

@@ -165,8 +165,16 @@ def assert_close_fd(analytic, numeric, rtol, what):
     assert err <= rtol * scale, f"{what}: max deviation {err:.3g} from finite differences"
 
 
-PAIRS = [(k, s) for k in KINDS for s in SCENES]
-IDS = [f"{k}-{s}" for k, s in PAIRS]
+#: Fits of several seconds on one core; the fast tier keeps the flow on 2d-a and 3d-a.
+SLOW_FITS = {("flow", "toy-1"), ("flow", "toy-10"), ("flow", "2d-b"), ("flow", "3d-b")}
+
+
+def _pair(kind: str, scene: str):
+    return pytest.param(kind, scene, marks=[pytest.mark.slow] if (kind, scene) in SLOW_FITS else [])
+
+
+PAIRS = [_pair(k, s) for k in KINDS for s in SCENES]
+IDS = [f"{k}-{s}" for k in KINDS for s in SCENES]
 
 
 @pytest.mark.parametrize("kind, scene", PAIRS, ids=IDS)
@@ -297,8 +305,11 @@ def test_identical_workspaces_give_identity(kind, scene):
     assert np.abs(w2 - w).max() <= tol * (1 + np.abs(v).max() + np.abs(w).max())
 
 
-@pytest.mark.parametrize("kind", list(KINDS))
-@pytest.mark.parametrize("scene", ["toy-1", "3d-a"])
+@pytest.mark.parametrize(
+    "kind, scene",
+    [_pair(k, s) for s in ["toy-1", "3d-a"] for k in KINDS],
+    ids=[f"{s}-{k}" for s in ["toy-1", "3d-a"] for k in KINDS],
+)
 def test_save_load_round_trip(kind, scene, tmp_path):
     local, remote, m = fitted(kind, scene)
     path = m.save(tmp_path / f"{kind}.npz")

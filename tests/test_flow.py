@@ -309,6 +309,7 @@ def test_step_budget_stops_deterministically_with_warning():
         np.testing.assert_array_equal(v, b._arrays()[k])
 
 
+@pytest.mark.slow
 def test_step_budget_counts_polish_iterations():
     # With a negligible learning rate Adam plateaus at once, so the learning rate decays
     # and the Levenberg-Marquardt polish runs well within the budget (it alone reaches the

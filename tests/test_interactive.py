@@ -287,6 +287,7 @@ def test_the_operator_reads_the_page_controls_into_its_state():
 
 
 @pytest.mark.parametrize("how", ["duration", "ctrl-c"])
+@pytest.mark.slow
 def test_the_session_ends_by_duration_or_ctrl_c_and_writes_its_outputs(tmp_path, how):
     import signal
 

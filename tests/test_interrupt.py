@@ -20,6 +20,9 @@ import pytest
 
 from drake_teleop.mappings import load_mapping
 
+#: Each test runs a whole command in a process of its own until it has finished something.
+pytestmark = pytest.mark.slow
+
 
 def _start(args, tmp_path):
     env = {**os.environ, "DRAKE_TELEOP_CACHE": str(tmp_path / "cache"), "OMP_NUM_THREADS": "1"}
@@ -51,7 +54,6 @@ def _interrupt(proc, timeout: float = 120.0, sig=signal.SIGINT):
     return proc.returncode, out, err, time.monotonic() - t0
 
 
-@pytest.mark.slow
 def test_valve_ctrl_c_keeps_finished_trials_and_marks_the_running_one(tmp_path):
     out = tmp_path / "run"
     args = ["valve", "--method", "iterative", "--trials", "3", "--valves", "1", "--out", str(out)]

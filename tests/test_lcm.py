@@ -108,6 +108,7 @@ def simulated_demo():
 
 
 @pytest.mark.parametrize("side", ["local", "remote"])
+@pytest.mark.slow
 def test_a_side_over_lcm_follows_the_simulated_run(side, simulated_demo):
     """The demo script with one Panda behind the fake driver (in-process LCM, 1 kHz
     status and torque commands) against the all-simulated run of the same script."""

@@ -97,6 +97,7 @@ def test_100_ms_delay_with_auto_feedback_completes(valve_setup):
     assert now.max() > 5e-3
 
 
+@pytest.mark.slow
 def test_limiter_and_engage_ramp_bound_the_start_up_speed():
     s = SafetyConfig()
     jump = startup_run("none", duration=0.3)
@@ -108,6 +109,7 @@ def test_limiter_and_engage_ramp_bound_the_start_up_speed():
     assert engage["max_torque_ratio"] < jump["max_torque_ratio"]
 
 
+@pytest.mark.slow
 def test_a_mapping_that_starts_raising_fails_the_trial(valve_setup):
     _, _, mapping, _ = valve_setup
     faulty = copy.deepcopy(mapping)

@@ -55,6 +55,7 @@ def _copy(trained, tmp_path):
     return dst, dst / info["path"].split("/")[-1]
 
 
+@pytest.mark.slow
 def test_a_converged_entry_is_reused_without_warning(trained, tmp_path):
     cache, path = _copy(trained, tmp_path)
     m, info, warned = _fit(cache)
@@ -66,6 +67,7 @@ def test_a_converged_entry_is_reused_without_warning(trained, tmp_path):
     assert key.endswith(vm.versions_hash())
 
 
+@pytest.mark.slow
 def test_a_corrupt_entry_is_one_warning_and_a_retraining(trained, tmp_path):
     cache, path = _copy(trained, tmp_path)
     data = path.read_bytes()
@@ -84,6 +86,7 @@ def test_an_unconverged_mapping_is_never_stored(tmp_path):
     assert len(warned) == 1 and "did not converge; not cached" in warned[0]
 
 
+@pytest.mark.slow
 def test_an_unconverged_entry_is_rejected(trained, tmp_path):
     # As an older drake_teleop stored them: a converged-looking name, converged = False.
     cache, path = _copy(trained, tmp_path)
@@ -95,6 +98,7 @@ def test_an_unconverged_entry_is_rejected(trained, tmp_path):
     assert not info["cached"] and load_mapping(path).fit_report.converged
 
 
+@pytest.mark.slow
 def test_an_entry_that_misses_the_grasp_poses_is_rejected(trained, tmp_path):
     # Another scene's mapping filed (name and record) under this scene's key: the errors at
     # this scene's grasp poses, checked again after loading, catch it.
@@ -112,6 +116,7 @@ def test_an_entry_that_misses_the_grasp_poses_is_rejected(trained, tmp_path):
     assert not info["cached"] and _fits(m2, other)
 
 
+@pytest.mark.slow
 def test_a_foreign_file_is_rejected(trained, tmp_path):
     from drake_teleop.mappings import DirectMapping
 
@@ -121,6 +126,7 @@ def test_a_foreign_file_is_rejected(trained, tmp_path):
     assert len(warned) == 1 and "foreign" in warned[0] and not info["cached"]
 
 
+@pytest.mark.slow
 def test_a_stale_entry_from_other_training_code_is_retrained(trained, tmp_path, monkeypatch):
     cache, old = _copy(trained, tmp_path)
     # The cache reads the training code's version where it imported it.
@@ -136,6 +142,7 @@ def test_a_stale_entry_from_other_training_code_is_retrained(trained, tmp_path, 
     assert info2["cached"] and not warned2
 
 
+@pytest.mark.slow
 def test_an_entry_of_the_older_cache_layout_is_stale(trained, tmp_path):
     cache, path = _copy(trained, tmp_path)
     old = cache / f"flow_{vm.scene_hash(SCENE, vm.NN_SETTINGS)}.npz"  # the name before v2
@@ -174,6 +181,7 @@ print("ok", info["cached"])
 """
 
 
+@pytest.mark.slow
 def test_two_processes_fill_one_cache_at_once(tmp_path):
     cache, go = tmp_path / "cache", tmp_path / "go"
     procs = [
@@ -197,6 +205,7 @@ def test_two_processes_fill_one_cache_at_once(tmp_path):
     assert info["cached"] and not warned and _fits(m)
 
 
+@pytest.mark.slow
 def test_cache_list_and_clear(trained, tmp_path, capsys, monkeypatch):
     cache, path = _copy(trained, tmp_path)
     (cache / "flow_0000000000000000_00000000.npz").write_bytes(b"not a zip")

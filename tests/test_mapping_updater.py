@@ -61,6 +61,7 @@ def test_blended_mapping_is_between_and_inverts_exactly(scene_poses):
         BlendedMapping(a, b, 0.5).save("/nonexistent/x.npz")
 
 
+@pytest.mark.slow
 def test_nn_fine_tune_starts_from_the_given_weights(scene_poses):
     local, remote, moved = scene_poses
     m = FlowMapping.fit(local, remote, progress=False, max_steps=4000)
@@ -155,6 +156,7 @@ def _run_updater(scene_poses, config, t_end=0.9, t_move=0.1, fit=_fit, steps=Non
     return upd.refits(upd.GetMyContextFromRoot(ctx)), logs, ee, moved
 
 
+@pytest.mark.slow
 def test_updater_refits_after_a_move_and_swaps_without_a_jump(scene_poses):
     config = MappingUpdaterConfig(latency_s=0.02, blend_s=0.5)
     refits, (ref, back, s, busy), ee, moved = _run_updater(scene_poses, config)
@@ -188,6 +190,7 @@ def test_updater_refits_after_a_move_and_swaps_without_a_jump(scene_poses):
     assert np.linalg.norm(np.diff(ref_jump[:, :3], axis=0), axis=1).max() > 0.03
 
 
+@pytest.mark.slow
 def test_updater_measured_latency_is_the_fit_time(scene_poses):
     refits, _, _, _ = _run_updater(scene_poses, MappingUpdaterConfig(), t_end=0.6)
     assert len(refits) == 1
@@ -206,6 +209,7 @@ def test_updater_config_is_checked():
         MappingUpdaterConfig(latency_s=-1.0).validate()
 
 
+@pytest.mark.slow
 def test_a_fit_superseded_by_newer_estimates_is_cancelled(scene_poses):
     """The estimates move 3 cm at 0.1 s, then 3 cm more at 0.15 s, while the first fit
     waits for its 0.2 s latency: only the newest data's fit lands."""
@@ -232,6 +236,7 @@ def test_a_fit_superseded_by_newer_estimates_is_cancelled(scene_poses):
     assert np.linalg.norm(ref[-1, :3] - moved.positions[0]) < 3e-3
 
 
+@pytest.mark.slow
 def test_process_worker_gives_the_thread_workers_result(scene_poses):
     """With a configured latency the swap is deterministic: a fit in a worker process
     gives the same reference, sample for sample, as one in a thread."""

@@ -182,6 +182,7 @@ def check_contract(m, local: Poses, seed: int, *, round_trip_tol=1e-9, fd_rtol=1
 @pytest.mark.parametrize("dim", [2, 3])
 @settings(max_examples=100, **SETTINGS)
 @given(data=st.data())
+@pytest.mark.slow
 def test_iterative_mapping_contract_on_random_scenes(dim, data):
     local, remote = data.draw(scenes(dim), label="scene")
     seed = data.draw(st.integers(0, 2**31 - 1), label="query seed")
@@ -249,6 +250,7 @@ FLOW_STEPS = 150
 @pytest.mark.parametrize("dim", [2, 3])
 @settings(max_examples=3, **SETTINGS)
 @given(data=st.data())
+@pytest.mark.slow
 def test_flow_mapping_contract_on_random_scenes(dim, data):
     local, remote = data.draw(scenes(dim), label="scene")
     seed = data.draw(st.integers(0, 2**31 - 1), label="query seed")

@@ -61,6 +61,7 @@ def failing_then_good(tmp_path_factory):
     return rc_a, rc_b, a, b
 
 
+@pytest.mark.slow
 def test_a_failing_trial_is_recorded_and_the_others_run(failing_then_good, capsys):
     rc_a, _, a, _ = failing_then_good
     assert rc_a == 3
@@ -78,6 +79,7 @@ def test_a_failing_trial_is_recorded_and_the_others_run(failing_then_good, capsy
     assert (a / "fig6_direct.png").stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_manifest_records_the_run(failing_then_good):
     _, _, a, _ = failing_then_good
     m = json.loads((a / "manifest.json").read_text())
@@ -100,6 +102,7 @@ def test_manifest_records_the_run(failing_then_good):
     assert m["git"] is None or len(m["git"]["commit"]) == 40
 
 
+@pytest.mark.slow
 def test_rerun_from_manifest_reproduces_the_metrics(failing_then_good):
     _, rc_b, a, b = failing_then_good
     assert rc_b == 3

@@ -13,6 +13,7 @@ from drake_teleop.mappings import load_mapping
 from drake_teleop.tasks.toy2d.scene import toy_poses
 
 
+@pytest.mark.slow
 def test_toy2d_fast_run_writes_everything_and_refuses_to_overwrite(tmp_path, capsys):
     out = tmp_path / "run"
     assert (

@@ -59,7 +59,12 @@ def test_a_free_point_may_share_its_place_with_an_oriented_one():
 
 
 @pytest.mark.parametrize(
-    "cls, kw", [(IterativeMapping, {}), (FlowMapping, {"progress": False, "max_steps": 3000})]
+    "cls, kw",
+    [
+        (IterativeMapping, {}),
+        # Two trainings of a few seconds each.
+        pytest.param(FlowMapping, {"progress": False, "max_steps": 3000}, marks=pytest.mark.slow),
+    ],
 )
 def test_fits_ignore_the_orientation_of_free_points(cls, kw):
     free = _fit(cls, W, **kw)
