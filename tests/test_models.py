@@ -526,7 +526,11 @@ def _pinch_and_turn(
     )
 
 
-@pytest.mark.parametrize("contact_model", ["hydroelastic_with_fallback", "point"])
+@pytest.mark.parametrize(
+    "contact_model",
+    # Hydroelastic contact is the slower of the two to simulate.
+    [pytest.param("hydroelastic_with_fallback", marks=pytest.mark.slow), "point"],
+)
 def test_hand_pinches_and_turns_the_valve_by_contact(contact_model):
     wrist, valve, fingers = _pinch_and_turn(20.0, contact_model)
     # The tool z axis is opposite to the valve axis, so the angles have opposite signs.

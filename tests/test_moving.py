@@ -86,6 +86,7 @@ def test_block_path_ends_where_the_event_says():
         assert np.allclose(X_V.GetAsMatrix4(), expected.multiply(X_KV).GetAsMatrix4())
 
 
+@pytest.mark.slow
 def test_the_plant_moves_the_block_and_its_valves_along_the_path():
     from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
 

@@ -9,6 +9,9 @@ from pathlib import Path
 
 import pytest
 
+#: Building the wheel and installing it into a fresh environment take half a minute.
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

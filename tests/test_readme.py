@@ -130,6 +130,7 @@ def test_the_readme_library_example_runs_as_written():
     assert np.allclose(scope["hand_again"], scope["hand"], atol=1e-9)
 
 
+@pytest.mark.slow
 def test_the_manual_own_operator_example_drives_both_robots():
     """The manual's "Your own operator" block, run as written: the user's LeafSystem pushes
     the local hand down and closes the gripper; the remote robot follows through the

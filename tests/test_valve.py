@@ -2,7 +2,7 @@
 
 The one-valve tasks of all three methods run once, through the CLI's main function, into
 a temporary folder (module fixture); the tests then check its summary.json, logs and
-figures. The four-valve task of the iterative method is the slow test.
+figures. Those runs, the four-valve task and the NN trainings are the slow tests.
 """
 
 import json
@@ -178,6 +178,7 @@ def test_direct_operator_aims_at_remote_valves_through_the_base_transform():
         assert quat.angle(q, X_r.rotation().ToQuaternion().wxyz()) < 1e-9
 
 
+@pytest.mark.slow
 def test_nn_mapping_is_cached_and_never_overwritten(tmp_path):
     scene = valve_scene.load_scene("default")
     settings = {"max_seconds": 30.0}
@@ -279,6 +280,7 @@ def test_trial_metrics_on_synthetic_arrays():
 # ----- simulated tasks ------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_summary_json_has_every_key(one_valve_run):
     out, summary, _ = one_valve_run
     assert set(summary["methods"]) == set(valve_fits.METHODS)
@@ -310,6 +312,7 @@ def test_summary_json_has_every_key(one_valve_run):
 
 
 @pytest.mark.parametrize("method", valve_fits.METHODS)
+@pytest.mark.slow
 def test_one_valve_task(one_valve_run, method):
     _, summary, _ = one_valve_run
     trial = summary["trial_metrics"][method][0]
@@ -328,6 +331,7 @@ def test_one_valve_task(one_valve_run, method):
     assert trial["tracking_error_m"] < 0.01
 
 
+@pytest.mark.slow
 def test_one_valve_task_panda_local_arm6_remote(tmp_path):
     """Heterogeneous teleoperation: the operator guides the local Panda, the remote robot is
     arm6 (6 joints, a spherical wrist, no null space); the remote valve still turns."""
