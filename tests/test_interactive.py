@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 import pytest
+from pydrake.geometry import Meshcat
 
 from drake_teleop.interactive import page
 from drake_teleop.interactive.bench import wait_sim_time
@@ -20,6 +21,8 @@ from drake_teleop.interactive.logs import (
     reference_response,
     sim_time_of,
 )
+from drake_teleop.interactive.session import build_session, run_session
+from drake_teleop.tasks.valve import scene as valve_scene
 
 X_SLIDER, GRIPPER_SLIDER, TIME_READOUT = "hand x (m)", "gripper width (m)", "sim time (s)"
 
@@ -327,3 +330,66 @@ def test_the_session_ends_by_duration_or_ctrl_c_and_writes_its_outputs(tmp_path,
     assert (
         manifest["options"]["method"] == "direct" and "turn_deg" in manifest["config"]["scene_yaml"]
     )
+
+
+def test_a_short_session_in_this_process_writes_its_outputs(tmp_path):
+    """build_session and run_session without the command's process or a page: 0.2
+    simulated seconds with nobody at the controls."""
+    out = tmp_path / "out"
+    scene = valve_scene.load_scene("default")
+    session = build_session(scene, "direct", Meshcat(0), use_cache=False, fps=5)
+    summary = run_session(session, out=out, duration=0.2, progress=False)
+    assert summary["stop_reason"] == "duration" and summary["method"] == "direct"
+    assert summary["duration"]["sim_time_s"] == pytest.approx(0.2)
+    assert summary["hand_target_changes"] == 0  # nobody moved a control
+    assert json.loads((out / "summary.json").read_text())["stop_reason"] == "duration"
+    assert (out / "replay_direct.html").stat().st_size > 100_000
+    logs = dict(np.load(out / "logs" / "interactive_direct.npz"))
+    assert logs["remote_ee_pose_t"][-1] == pytest.approx(0.2, abs=0.011)
+    # The simulated time at a wall-clock instant, clamped to the session's ends.
+    wall = logs["wall_clock"]
+    assert sim_time_of(logs, wall[0] - 1.0) == logs["wall_clock_t"][0]
+    assert sim_time_of(logs, wall[-1] + 1.0) == pytest.approx(0.2)
+
+
+def test_the_reference_response_is_the_first_change_that_moves_along_the_direction():
+    changes = np.zeros((4, 13))
+    changes[:, 0] = [0.0, 0.0, 5e-5, 1e-3]  # x: still, still, under the threshold, moved
+    logs = {
+        "remote_reference_change_wall": np.array([10.0, 11.0, 12.0, 13.0]),
+        "remote_reference_change_t": np.array([0.0, 0.1, 0.2, 0.3]),
+        "remote_reference_change": changes,
+    }
+    assert reference_response(logs, 11.5, [2.0, 0.0, 0.0]) == (13.0, 0.3)
+    assert reference_response(logs, 11.5, [-1.0, 0.0, 0.0]) is None  # the other way
+    assert reference_response(logs, 9.0, [1.0, 0.0, 0.0]) is None  # before any reference
+
+
+class _Page:
+    """A driver whose page answers the readout with the next of ``readouts``."""
+
+    def __init__(self, readouts, opened=True):
+        self.readouts, self.opened = list(readouts), opened
+
+    def execute_script(self, script, *args):
+        if "__drake_teleop_opened" in script:
+            return self.opened
+        return self.readouts.pop(0) if len(self.readouts) > 1 else self.readouts[0]
+
+
+class _Process:
+    def __init__(self, returncode=None):
+        self.returncode = returncode
+
+    def poll(self):
+        return self.returncode
+
+
+def test_waiting_for_the_sim_time_readout_stops_when_the_session_cannot_reach_it():
+    assert wait_sim_time(_Page([0.0, 0.1, 0.35, 0.5]), 0.3, _Process()) == 0.35
+    with pytest.raises(RuntimeError, match="ended early"):
+        wait_sim_time(_Page([0.0]), 0.3, _Process(returncode=1))
+    with pytest.raises(page.PageReloaded):
+        wait_sim_time(_Page([0.0], opened=False), 0.3, _Process())
+    with pytest.raises(TimeoutError, match="stuck at 0.1"):
+        wait_sim_time(_Page([0.1]), 0.3, _Process(), timeout=0.0)
