@@ -17,6 +17,7 @@ from drake_teleop.mappings import (
     load_mapping,
 )
 from drake_teleop.mappings import quaternion as quat
+from drake_teleop.mappings.flow import _train
 from drake_teleop.mappings.flow._torch import (
     torch_forward,
     torch_rotvec,
@@ -326,6 +327,24 @@ def test_step_budget_counts_polish_iterations():
     # Adam at that rate leaves the position error at the identity's; the polish fixed it.
     ep, _ = fit_errors(m, local, remote)
     assert ep.mean() <= 1e-3 and not r.converged
+
+
+def test_the_polish_follows_the_plateaus_and_lowers_the_error_adam_left(monkeypatch):
+    # The test above in a few dozen steps: a short patience brings the plateaus (and the
+    # polish) early, and one outer Levenberg-Marquardt iteration is enough to see it work.
+    monkeypatch.setattr(_train, "_PATIENCE", 10)
+    monkeypatch.setattr(_train, "_LM_ITERS", 1)
+    local, remote, _ = toy_poses(1)
+    kw = dict(max_steps=40, learning_rate=1e-9, progress=False)
+    with pytest.warns(RuntimeWarning, match="max_steps=40"):
+        adam = FlowMapping.fit(local, remote, polish=False, **kw)
+    with pytest.warns(RuntimeWarning, match="max_steps=40"):
+        polished = FlowMapping.fit(local, remote, **kw)
+    r = polished.fit_report
+    assert r.extra["lm_polishes"] == 1 and r.extra["lm_iterations"] == 1
+    assert r.iterations == 40 == r.extra["adam_steps"] + r.extra["lm_iterations"]
+    assert adam.fit_report.extra["lm_polishes"] == 0
+    assert r.position_error_m < 0.95 * adam.fit_report.position_error_m
 
 
 def test_fit_trains_on_one_thread_and_restores_the_count():

@@ -10,7 +10,9 @@ from test_contract import rotation_angle
 
 from drake_teleop.cli.main import main
 from drake_teleop.mappings import load_mapping
+from drake_teleop.tasks.toy2d.plots import plot_fig4
 from drake_teleop.tasks.toy2d.scene import toy_poses
+from drake_teleop.tasks.toy2d.table import METHOD_LABELS, format_table, measure
 
 
 @pytest.mark.slow
@@ -76,3 +78,18 @@ def test_toy2d_rejects_bad_options_before_work(tmp_path, capsys, args, match):
     assert main(["toy2d", "--out", str(out), *args]) == 2
     assert match in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_the_table_row_and_figure_of_the_iterative_fit(tmp_path):
+    """What the command does per method, for the quick one alone (the NN trains in the
+    slow test above)."""
+    row, m = measure("iterative", 1, repeats=20)
+    assert (row.method, row.ns, row.n_points) == ("iterative", 1, 5) and row.converged
+    assert row.position_error_m <= 1e-3 and row.orientation_error_rad <= 0.025
+    assert row.forward_ms > 0 and row.batch["forward_per_s"] > 0
+    assert row.to_dict()["paper"]["forward_ms"] > 0  # the paper's value beside ours
+    assert "| Iterative | 1 |" in format_table([row])
+    png = plot_fig4({1: {"iterative": m}}, tmp_path / "fig4.png", labels=METHOD_LABELS)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(FileExistsError):
+        plot_fig4({1: {"iterative": m}}, png)
