@@ -5,6 +5,7 @@ start, NaN) and uses the fake driver where it must behave like a robot.
 """
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -18,6 +19,7 @@ from pydrake.systems.lcm import LcmInterfaceSystem, LcmSubscriberSystem
 from drake_teleop.cli.main import main
 from drake_teleop.hardware.options import RobotInterfaces
 from drake_teleop.mappings import DirectMapping
+from drake_teleop.studies import hardware_compare
 from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
 from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
 from drake_teleop.teleop.demo import demo_script
@@ -357,3 +359,13 @@ def test_operator_wrench_as_joint_torques_is_the_wrench_on_the_hand():
     expected = plant.GetVelocitiesFromArray(robot.arm, plant.CalcGeneralizedForces(pctx, forces))
     np.testing.assert_allclose(tau, expected, atol=1e-10)
     assert np.abs(expected).max() > 1.0
+
+
+def test_the_hardware_comparison_prints_how_far_the_lcm_side_strays(capsys):
+    """The study's own report on a short run (the slow test above bounds the whole demo)."""
+    assert hardware_compare.main(["--duration", "0.05", "--side", "local"]) == 0
+    out = capsys.readouterr().out
+    line = r"local over LCM: \w+ end effector vs all-simulated: RMS ([\d.]+) mm"
+    rms = [float(m) for m in re.findall(line, out)]
+    assert len(rms) == 2 and max(rms) < 5.0, out
+    assert "all simulated:" in out and "local over LCM (fake driver):" in out

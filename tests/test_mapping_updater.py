@@ -16,7 +16,9 @@ from drake_teleop.mappings import quaternion as quat
 from drake_teleop.mappings.blend import BlendedMapping
 from drake_teleop.refit.mapping_updater import MappingUpdater
 from drake_teleop.refit.mapping_updater_config import MappingUpdaterConfig
+from drake_teleop.refit.refit_worker import RefitProcessPool
 from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve.fits import RefitFunction
 from drake_teleop.tasks.valve.scene_geometry import grasp_poses
 from drake_teleop.teleop.mapping_system import PoseMappingSystem
 
@@ -262,6 +264,28 @@ def test_process_worker_gives_the_thread_workers_result(scene_poses):
         assert len(refits) == 1 and refits[0]["t_available"] == pytest.approx(0.12)
         n = len(runs["process"][0])  # (advancing in chunks adds the last tick's sample)
         assert len(ref) >= n and np.array_equal(ref[:n], runs["process"][0])
+
+
+def test_a_fit_in_the_worker_process_is_the_fit_here(scene_poses):
+    """The worker process's round trip alone (the slow tests above run it in a diagram):
+    the iterative re-fit sent to ``_refit_server`` comes back as the one computed here,
+    and the worker ends with the pool."""
+    local, _, moved = scene_poses
+    fit = RefitFunction("iterative")
+    pool = RefitProcessPool()
+    try:
+        future, _ = pool.submit(fit, local, moved, None, False)
+        mapping, fit_s = future.result(timeout=120)
+    finally:
+        pool.shutdown()
+    assert not pool.running and fit_s > 0
+    here = fit(local, moved, None)
+    for a, b in zip(
+        mapping.forward(local.positions, local.quaternions),
+        here.forward(local.positions, local.quaternions),
+        strict=True,
+    ):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_updater_worker_settings_are_checked(scene_poses):
