@@ -10,6 +10,8 @@ from pydrake.systems.primitives import LogVectorOutput
 from drake_teleop.cli import main as cli
 from drake_teleop.link.reference_hold import LatentReferenceHold
 from drake_teleop.mappings import DirectMapping
+from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.config_checks import validate_config
 from drake_teleop.tasks.valve.experiment_config import (
     OperatorConfig,
@@ -22,6 +24,7 @@ from drake_teleop.tasks.valve.run_options import (
     check_reference_rate,
     parse_eval_latency,
 )
+from drake_teleop.tasks.valve.trial import run_trial
 from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
 from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
 from drake_teleop.teleop.demo import demo_script
@@ -234,6 +237,21 @@ def test_force_by_phase_averages_each_labelled_step():
     out = force_by_phase({"t": t, "waypoint": waypoint, "force": force}, goals, t_end=0.55)
     # Samples at 0.6 s and later are after the end; the two turn steps pool.
     assert out == pytest.approx({"pregrasp": 2.0, "turn": 25.0})
+
+
+def test_the_camera_operator_looks_at_the_remote_side_from_its_first_move():
+    """The start of the camera trial below (its first simulated second or so): the
+    operator watches the remote robot and has looked at least once."""
+    scene = valve_scene.load_scene("default")
+    trial = valve_trials.sample_trials(1, 0)[0]
+    camera = ValveExperimentConfig(
+        scene=SceneChoiceConfig(valves=1), operator=OperatorConfig(kind="camera")
+    )
+    metrics, arrays, _ = run_trial(scene, "direct", trial, camera, t_max=0.2)
+    assert not metrics["done"] and metrics["failure"] is None
+    cam = metrics["camera"]
+    assert cam["watched"] == "remote" and cam["looks"] >= 1 and cam["regrasps"] == 0
+    assert len(arrays["t"]) > 10 and np.isfinite(arrays["p_remote"]).all()
 
 
 @pytest.mark.slow
