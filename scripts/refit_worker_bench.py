@@ -17,7 +17,7 @@ from drake_teleop.refit.refit_worker import (
 )
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve.fits import RefitFunction
-from drake_teleop.tasks.valve.scene_geometry import (
+from drake_teleop.tasks.valve.scene.geometry import (
     grasp_poses,
     grasp_transforms,
     transforms_to_poses,

@@ -75,7 +75,7 @@ def fits(out: Path) -> dict:
     from drake_teleop.mappings.iterative._fit import _rho2_interval
     from drake_teleop.tasks.toy2d import scene as toy2d
     from drake_teleop.tasks.valve import scene as valve_scene
-    from drake_teleop.tasks.valve.scene_geometry import grasp_transforms, transforms_to_poses
+    from drake_teleop.tasks.valve.scene.geometry import grasp_transforms, transforms_to_poses
 
     scenes = {}
     sc = valve_scene.load_scene("default")

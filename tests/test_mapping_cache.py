@@ -17,7 +17,7 @@ from drake_teleop.mappings.flow import mapping as flow
 from drake_teleop.tasks.valve import fits as vm
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trials as valve_trials
-from drake_teleop.tasks.valve.scene_geometry import grasp_poses
+from drake_teleop.tasks.valve.scene.geometry import grasp_poses
 
 SCENE = valve_scene.load_scene("default")
 #: The scene of ``drake-teleop valve --trials 1``'s trial (seed 0), whose mapping it caches.
@@ -157,7 +157,7 @@ _RACE = """
 import sys, time, warnings
 from pathlib import Path
 from drake_teleop.tasks.valve import fits as vm, scene as valve_scene
-from drake_teleop.tasks.valve.scene_geometry import grasp_poses
+from drake_teleop.tasks.valve.scene.geometry import grasp_poses
 from drake_teleop.mappings import load_mapping
 cache, go = Path(sys.argv[1]), Path(sys.argv[2])
 scene = valve_scene.load_scene("default")

@@ -19,7 +19,7 @@ from drake_teleop.refit.mapping_updater_config import MappingUpdaterConfig
 from drake_teleop.refit.refit_worker import RefitProcessPool
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve.fits import RefitFunction
-from drake_teleop.tasks.valve.scene_geometry import grasp_poses
+from drake_teleop.tasks.valve.scene.geometry import grasp_poses
 from drake_teleop.teleop.mapping_system import PoseMappingSystem
 
 

@@ -16,9 +16,9 @@ from drake_teleop.tasks.valve.experiment_config import (
     SceneChoiceConfig,
     ValveExperimentConfig,
 )
-from drake_teleop.tasks.valve.scene_checks import check_scene
-from drake_teleop.tasks.valve.scene_config import SceneError, SceneEventConfig
-from drake_teleop.tasks.valve.scene_geometry import (
+from drake_teleop.tasks.valve.scene.checks import check_scene
+from drake_teleop.tasks.valve.scene.config import SceneError, SceneEventConfig
+from drake_teleop.tasks.valve.scene.geometry import (
     base_transform,
     grasp_poses,
     grasp_transforms,

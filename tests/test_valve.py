@@ -20,9 +20,9 @@ from drake_teleop.tasks.valve.metrics import (
     summarize,
     trial_metrics,
 )
-from drake_teleop.tasks.valve.scene_checks import check_scene
-from drake_teleop.tasks.valve.scene_config import SceneError
-from drake_teleop.tasks.valve.scene_geometry import grasp_poses, grasp_transforms, valve_transforms
+from drake_teleop.tasks.valve.scene.checks import check_scene
+from drake_teleop.tasks.valve.scene.config import SceneError
+from drake_teleop.tasks.valve.scene.geometry import grasp_poses, grasp_transforms, valve_transforms
 
 #: Bounds the one-valve tasks must stay within (measured: mean ~1.6 N, peak ~7 N).
 FORCE_MEAN_BOUND_N = 3.0

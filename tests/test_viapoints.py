@@ -15,9 +15,9 @@ from drake_teleop.mappings.poses import check_fit_data
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import script as valve_script
 from drake_teleop.tasks.valve import trials as valve_trials
-from drake_teleop.tasks.valve.scene_checks import check_scene
-from drake_teleop.tasks.valve.scene_config import SceneError
-from drake_teleop.tasks.valve.scene_geometry import (
+from drake_teleop.tasks.valve.scene.checks import check_scene
+from drake_teleop.tasks.valve.scene.config import SceneError
+from drake_teleop.tasks.valve.scene.geometry import (
     base_transform,
     fit_poses,
     grasp_poses,

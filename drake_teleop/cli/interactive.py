@@ -12,7 +12,7 @@ from drake_teleop.cli._output import prepare_out_dir
 from drake_teleop.common.manifest import Manifest
 from drake_teleop.interactive.session import build_session, run_session
 from drake_teleop.tasks.valve import scene as valve_scene
-from drake_teleop.tasks.valve.scene_config import SceneError
+from drake_teleop.tasks.valve.scene.config import SceneError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

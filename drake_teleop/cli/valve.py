@@ -48,8 +48,8 @@ from drake_teleop.tasks.valve.experiment_config import (
     load_config_file,
 )
 from drake_teleop.tasks.valve.metrics import format_table
-from drake_teleop.tasks.valve.scene_checks import check_scene
-from drake_teleop.tasks.valve.scene_config import SceneError, ValveSceneConfig
+from drake_teleop.tasks.valve.scene.checks import check_scene
+from drake_teleop.tasks.valve.scene.config import SceneError, ValveSceneConfig
 from drake_teleop.teleop.handles import RobotInterfaceError
 
 HELP = "valve-turning experiment: iterative vs NN vs direct mapping (paper Table II, Fig. 6)"

@@ -25,8 +25,8 @@ from drake_teleop.operators.meshcat_operator import MeshcatOperator
 from drake_teleop.operators.meshcat_operator_config import MeshcatOperatorConfig
 from drake_teleop.tasks.valve import fits as valve_fits
 from drake_teleop.tasks.valve import trials as valve_trials
-from drake_teleop.tasks.valve.scene_config import ValveSceneConfig
-from drake_teleop.tasks.valve.scene_geometry import cube_grid, grasp_transforms
+from drake_teleop.tasks.valve.scene.config import ValveSceneConfig
+from drake_teleop.tasks.valve.scene.geometry import cube_grid, grasp_transforms
 from drake_teleop.tasks.valve.trial_setup import (
     ReplayExtension,
     check_replay_paths,

@@ -24,8 +24,8 @@ import numpy as np
 from drake_teleop.mappings import quaternion as quat
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve.fits import fit_mapping
-from drake_teleop.tasks.valve.scene_config import FIT_POINTS, SceneError, ValveSceneConfig
-from drake_teleop.tasks.valve.scene_geometry import (
+from drake_teleop.tasks.valve.scene.config import FIT_POINTS, SceneError, ValveSceneConfig
+from drake_teleop.tasks.valve.scene.geometry import (
     fit_poses,
     grasp_transforms,
     handle_end_transforms,

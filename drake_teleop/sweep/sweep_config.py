@@ -45,7 +45,7 @@ from drake_teleop.tasks.valve.experiment_config import (
     ValveExperimentConfig,
 )
 from drake_teleop.tasks.valve.fits import METHODS
-from drake_teleop.tasks.valve.scene_config import SceneError
+from drake_teleop.tasks.valve.scene.config import SceneError
 
 #: Top-level keys of a spec and what they hold.
 SPEC_KEYS = ("name", "scene", "methods", "trials", "seed", "valves", "grid")

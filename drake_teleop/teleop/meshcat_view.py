@@ -61,7 +61,7 @@ def draw_workspace_grid(meshcat: Meshcat, grid: np.ndarray, mapping, config) -> 
     Args:
         meshcat: where to draw.
         grid: ``(L, K, 3)`` polylines in the local world (e.g.
-            :func:`~drake_teleop.tasks.valve.scene_geometry.cube_grid`).
+            :func:`~drake_teleop.tasks.valve.scene.geometry.cube_grid`).
         mapping: the local -> remote mapping.
         config: the bilateral config (for ``meshcat_offset``).
     """

@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from drake_teleop.tasks.valve import script as valve_script
-from drake_teleop.tasks.valve.scene_config import ValveSceneConfig
-from drake_teleop.tasks.valve.scene_geometry import grasp_transforms
+from drake_teleop.tasks.valve.scene.config import ValveSceneConfig
+from drake_teleop.tasks.valve.scene.geometry import grasp_transforms
 
 __all__ = [
     "fit_summary",

@@ -40,9 +40,9 @@ from drake_teleop.tasks.valve.metrics import (
     PAPER_TABLE_II,
     summarize,
 )
-from drake_teleop.tasks.valve.scene_checks import check_scene
-from drake_teleop.tasks.valve.scene_config import SceneError, ValveSceneConfig
-from drake_teleop.tasks.valve.scene_geometry import cube_grid, grasp_transforms
+from drake_teleop.tasks.valve.scene.checks import check_scene
+from drake_teleop.tasks.valve.scene.config import SceneError, ValveSceneConfig
+from drake_teleop.tasks.valve.scene.geometry import cube_grid, grasp_transforms
 from drake_teleop.tasks.valve.trial import (
     fit_scene_mapping,
     run_trial,

@@ -35,8 +35,8 @@ from drake_teleop.mappings.poses import weighted_orientation_error
 from drake_teleop.refit.mapping_updater_config import MappingUpdaterConfig
 from drake_teleop.refit.online_refit import OnlineRefit
 from drake_teleop.refit.refit_worker import RefitCancelled
-from drake_teleop.tasks.valve.scene_config import ValveSceneConfig
-from drake_teleop.tasks.valve.scene_geometry import base_transform, fit_poses, grasp_poses
+from drake_teleop.tasks.valve.scene.config import ValveSceneConfig
+from drake_teleop.tasks.valve.scene.geometry import base_transform, fit_poses, grasp_poses
 
 #: Methods the experiment compares: the paper's two mappings and its baseline. ``"nn"`` is
 #: the paper's neural-network method, a Real NVP flow (:class:`FlowMapping`, kind "flow").

@@ -13,8 +13,8 @@ import numpy as np
 
 from drake_teleop.operators.camera_plan import CameraStep
 from drake_teleop.operators.scripted_config import GRIPPER_OPEN_WIDTH, Waypoint
-from drake_teleop.tasks.valve.scene_config import ValveSceneConfig
-from drake_teleop.tasks.valve.scene_geometry import base_transform, grasp_transforms
+from drake_teleop.tasks.valve.scene.config import ValveSceneConfig
+from drake_teleop.tasks.valve.scene.geometry import base_transform, grasp_transforms
 
 
 @dataclass

@@ -37,9 +37,9 @@ from drake_teleop.tasks.valve.experiment_config import (
     ValveExperimentConfig,
     fit_overrides,
 )
-from drake_teleop.tasks.valve.scene_checks import check_scene
-from drake_teleop.tasks.valve.scene_config import ValveSceneConfig
-from drake_teleop.tasks.valve.scene_geometry import grasp_transforms
+from drake_teleop.tasks.valve.scene.checks import check_scene
+from drake_teleop.tasks.valve.scene.config import ValveSceneConfig
+from drake_teleop.tasks.valve.scene.geometry import grasp_transforms
 from drake_teleop.tasks.valve.trial_setup import (
     BLOCK_NAME,
     ReplayExtension,

@@ -25,8 +25,8 @@ from drake_teleop.tasks.valve.run_options import (
     check_reference_rate,
     parse_eval_latency,
 )
-from drake_teleop.tasks.valve.scene_config import ValveSceneConfig, ValveSideConfig
-from drake_teleop.tasks.valve.scene_geometry import (
+from drake_teleop.tasks.valve.scene.config import ValveSceneConfig, ValveSideConfig
+from drake_teleop.tasks.valve.scene.geometry import (
     base_transform,
     moving_box_config,
     valve_transforms,

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_teleop.tasks.valve.scene_config import ValveSceneConfig
-from drake_teleop.tasks.valve.scene_geometry import _side
+from drake_teleop.tasks.valve.scene.config import ValveSceneConfig
+from drake_teleop.tasks.valve.scene.geometry import _side
 
 
 @dataclass

@@ -2,19 +2,19 @@
 
 :func:`check_scene` rejects bad numbers, valves too close for the hand, and grasp points,
 via-points or moved blocks outside a robot's comfortable workspace, with a
-:class:`~drake_teleop.tasks.valve.scene_config.SceneError` naming the field.
+:class:`~drake_teleop.tasks.valve.scene.config.SceneError` naming the field.
 """
 
 import numpy as np
 
 from drake_teleop.common.pose_config import PoseConfig
 from drake_teleop.robots import load_robot
-from drake_teleop.tasks.valve.scene_config import (
+from drake_teleop.tasks.valve.scene.config import (
     FIT_POINTS,
     SceneError,
     ValveSceneConfig,
 )
-from drake_teleop.tasks.valve.scene_geometry import (
+from drake_teleop.tasks.valve.scene.geometry import (
     grasp_transforms,
     moving_box_config,
     valve_transforms,

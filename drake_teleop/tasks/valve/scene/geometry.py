@@ -1,7 +1,7 @@
 """Geometry of a valve scene: where its blocks, valves and grasps are, as transforms and
 as the mapping's fit data.
 
-Frames as in :mod:`~drake_teleop.tasks.valve.scene_config`: ``W`` a side's world,
+Frames as in :mod:`~drake_teleop.tasks.valve.scene.config`: ``W`` a side's world,
 ``K`` its block, ``V`` a valve, ``G`` the end effector at a grasp.
 """
 
@@ -10,7 +10,7 @@ import numpy as np
 from drake_teleop.common.pose_config import PoseConfig
 from drake_teleop.mappings import quaternion as quat
 from drake_teleop.mappings.poses import Poses
-from drake_teleop.tasks.valve.scene_config import (
+from drake_teleop.tasks.valve.scene.config import (
     ValveSceneConfig,
     ValveSideConfig,
 )

@@ -5,11 +5,12 @@ Each side (local, remote) has a robot (a Panda by default, any
 :class:`~drake_teleop.robots.RobotConfig`) and a block carrying four valves; the valves stand
 at different poses on the two sides. The mapping is fitted local -> remote on the four
 grasp poses (one per valve, ``N_s = 1``;
-:func:`~drake_teleop.tasks.valve.scene_geometry.grasp_poses`).
+:func:`~drake_teleop.tasks.valve.scene.geometry.grasp_poses`).
 
-The schema is in :mod:`.scene_config`, the checks in :mod:`.scene_checks`, the geometry in
-:mod:`.scene_geometry`; trial sampling is in :mod:`.trials`, the mappings and their cache in
-:mod:`.fits`, the operator's script in :mod:`.script`.
+The schema is in :mod:`.config`, the checks in :mod:`.checks`, the geometry in
+:mod:`.geometry`; trial sampling is in :mod:`drake_teleop.tasks.valve.trials`, the mappings
+and their cache in :mod:`drake_teleop.tasks.valve.fits`, the operator's script in
+:mod:`drake_teleop.tasks.valve.script`.
 """
 
 import os
@@ -19,8 +20,8 @@ from pydrake.common.yaml import yaml_dump_typed
 
 from drake_teleop.common.config_io import load_typed
 from drake_teleop.common.io import write_text_atomic
-from drake_teleop.tasks.valve.scene_checks import check_scene
-from drake_teleop.tasks.valve.scene_config import (
+from drake_teleop.tasks.valve.scene.checks import check_scene
+from drake_teleop.tasks.valve.scene.config import (
     SceneError,
     ValveSceneConfig,
 )
