@@ -115,6 +115,7 @@ def _out_dir(out: Path | None, force: bool, plots: bool) -> Path:
 
 
 def _plots(logs: dict, out: Path) -> None:
+    # Deferred: matplotlib (with its Agg backend) loads only when a figure is drawn.
     import matplotlib
 
     matplotlib.use("Agg")

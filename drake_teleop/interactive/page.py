@@ -207,6 +207,7 @@ def press(driver, name: str):
     Returns:
         ``(bar, x)``: the slider element and the pointer's offset from its centre (px).
     """
+    # Deferred: selenium is a test extra, needed only once a browser is driven.
     from selenium.webdriver.common.action_chains import ActionChains
 
     bar = slider(driver, name)
@@ -224,6 +225,7 @@ def drag_to(driver, name: str, target: float, grip, *, steps: int = 1, release: 
     Returns:
         The grip after the move.
     """
+    # Deferred: selenium is a test extra, needed only once a browser is driven.
     from selenium.webdriver.common.action_chains import ActionChains
 
     _, x = grip

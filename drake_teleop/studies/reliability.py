@@ -224,6 +224,7 @@ def run_study(out: Path, *, quick: bool = False, progress: bool = True) -> dict:
 
 
 def _plot(path: Path, rows: list[dict]) -> Path:
+    # Deferred: matplotlib (with its Agg backend) loads only when a figure is drawn.
     import matplotlib
 
     matplotlib.use("Agg")

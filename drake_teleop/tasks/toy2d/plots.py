@@ -25,6 +25,7 @@ OBJECT_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown
 
 
 def _plt():
+    # Deferred: matplotlib (with its Agg backend) loads only when a figure is drawn.
     import matplotlib
 
     matplotlib.use("Agg")

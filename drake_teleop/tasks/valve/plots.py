@@ -20,6 +20,7 @@ VALVE_COLORS = ("tab:red", "tab:green", "tab:blue", "tab:orange", "tab:purple", 
 
 
 def _plt():
+    # Deferred: matplotlib (with its Agg backend) loads only when a figure is drawn.
     import matplotlib
 
     matplotlib.use("Agg")
@@ -138,6 +139,7 @@ def plot_operator_force(path, runs: dict[str, dict]) -> Path:
 
 
 def _save(fig, path) -> Path:
+    # Deferred: matplotlib (with its Agg backend) loads only when a figure is drawn.
     import matplotlib.pyplot as plt
 
     path = save_figure_atomic(fig, path, dpi=110)
