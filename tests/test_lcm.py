@@ -10,6 +10,7 @@ import re
 import numpy as np
 import pytest
 from drake import lcmt_panda_command, lcmt_panda_status
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.lcm import DrakeLcm
 from pydrake.manipulation import PandaCommandReceiver, PandaControlMode
 from pydrake.systems.analysis import Simulator
@@ -24,6 +25,7 @@ from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
 from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
 from drake_teleop.teleop.demo import demo_script
 from drake_teleop.teleop.handles import RobotInterfaceError, logs_to_dict
+from drake_teleop.world.world_config import ValveConfig
 
 DT = 1e-3
 
@@ -94,7 +96,8 @@ def _demo(lcm_side=None):
     kwargs = {}
     if lcm_side is not None:
         getattr(config, lcm_side).interface.kind = "lcm"
-        kwargs = {"lcm": {lcm_side: DrakeLcm("memq://")}, "fake_drivers": [lcm_side]}
+        config.fake_drivers = [lcm_side]
+        kwargs = {"lcm": {lcm_side: DrakeLcm("memq://")}}
     handles = MakeBilateralTeleopDiagram(
         config, DirectMapping.identity(3), script=demo_script(config), **kwargs
     )
@@ -264,6 +267,47 @@ def test_config_refuses_two_robots_on_the_same_channels():
         config.validate()
     with pytest.raises(ValueError, match="--fake-driver needs"):
         RobotInterfaces(fake_driver=True).apply(BilateralTeleopConfig())
+
+
+def test_config_names_a_bad_fake_driver_or_meshcat_period():
+    """The fake drivers and the Meshcat period are part of the config, checked by
+    ``validate`` before anything is built."""
+    config = BilateralTeleopConfig()
+    config.fake_drivers = ["remote"]
+    with pytest.raises(ValueError, match=r"fake driver on remote needs remote.interface.kind"):
+        config.validate()
+    config.fake_drivers = ["left"]
+    with pytest.raises(ValueError, match="fake_drivers: 'left' is not a side"):
+        config.validate()
+    config = BilateralTeleopConfig()
+    config.remote.interface.kind = "lcm"
+    config.remote.valves = [ValveConfig()]
+    with pytest.raises(ValueError, match="remote has valves but talks to a real robot"):
+        config.validate()
+    config.fake_drivers = ["remote"]
+    config.validate()
+    config.fake_driver.expire_sec = 0.0
+    with pytest.raises(ValueError, match="fake_driver.expire_sec must be > 0"):
+        config.validate()
+    config = BilateralTeleopConfig()
+    config.meshcat_publish_period = float("nan")
+    with pytest.raises(ValueError, match="meshcat_publish_period must be > 0 s"):
+        config.validate()
+    # Through yaml: the dumped config loads back with the same fake driver settings.
+    config = BilateralTeleopConfig()
+    config.remote.interface.kind = "lcm"
+    config.fake_drivers = ["remote"]
+    config.fake_driver.damping = [1.0] * 7
+    config.meshcat_publish_period = 0.04
+    back = yaml_load_typed(schema=BilateralTeleopConfig, data=yaml_dump_typed(config))
+    assert back.fake_drivers == ["remote"] and back.fake_driver.damping == [1.0] * 7
+    assert back.meshcat_publish_period == 0.04
+    assert (
+        yaml_load_typed(
+            schema=BilateralTeleopConfig, data=yaml_dump_typed(BilateralTeleopConfig())
+        ).meshcat_publish_period
+        is None
+    )
 
 
 def test_bilateral_command_with_the_fake_driver(tmp_path, capsys):

@@ -17,7 +17,7 @@ from drake_teleop.studies.reliability import (
     OUTAGE,
     startup_run,
 )
-from drake_teleop.tasks.valve import fits as valve_mappings
+from drake_teleop.tasks.valve import fits as valve_fits
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.experiment_config import (
@@ -32,7 +32,7 @@ from drake_teleop.tasks.valve.trial import run_trial
 def valve_setup():
     scene = valve_scene.load_scene("default")
     trial = valve_trials.sample_trials(1, 0)[0]
-    mapping, info = valve_mappings.fit_mapping(
+    mapping, info = valve_fits.fit_mapping(
         "iterative", valve_trials.perturb_scene(scene, trial)
     )
     return scene, trial, mapping, info

@@ -45,8 +45,6 @@ def test_reliability_writes_its_report_into_out_only(tmp_path, monkeypatch, caps
     monkeypatch.setattr(reliability, "_valve_row", _fake_valve_row)
     monkeypatch.setattr(reliability, "startup_run", _fake_startup_run)
     monkeypatch.setattr(fits, "fit_mapping", lambda method, scene, **kw: (None, {}))
-    if hasattr(reliability, "fit_mapping"):
-        monkeypatch.setattr(reliability, "fit_mapping", lambda method, scene, **kw: (None, {}))
     cwd, out = tmp_path / "cwd", tmp_path / "out"
     cwd.mkdir()
     monkeypatch.chdir(cwd)

@@ -6,6 +6,9 @@ import argparse
 from pathlib import Path
 
 from drake_teleop.cli._options import positive_int
+from drake_teleop.common.errors import InputError
+from drake_teleop.sweep.sweep import run_sweep
+from drake_teleop.sweep.sweep_config import load_sweep_spec
 
 HELP = "run a study (scenes x methods x grid x trials) of valve trials on a Dask cluster"
 
@@ -53,9 +56,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from drake_teleop.common.errors import InputError
-    from drake_teleop.sweep.sweep import run_sweep
-    from drake_teleop.sweep.sweep_config import load_sweep_spec
 
     # Bad input raises InputError (SweepSpecError, SweepFolderError): one line, exit 2.
     spec = load_sweep_spec(args.spec)

@@ -40,7 +40,8 @@ class RobotInterfaces:
 
     def apply(self, config) -> dict:
         """Sets the interfaces in ``config`` (in place); returns the keyword arguments of
-        ``MakeBilateralTeleopDiagram`` (``lcm``, ``fake_drivers``)."""
+        ``MakeBilateralTeleopDiagram`` (``lcm``: each faked side's in-process LCM; the
+        faked sides go into ``config.fake_drivers``)."""
         self.validate()
         for side in ("local", "remote"):
             iface = getattr(config, side).interface
@@ -57,10 +58,8 @@ class RobotInterfaces:
 
         for side in lcm_sides:
             getattr(config, side).interface.lcm_url = IN_PROCESS_URL
-        return {
-            "lcm": {side: DrakeLcm(IN_PROCESS_URL) for side in lcm_sides},
-            "fake_drivers": lcm_sides,
-        }
+        config.fake_drivers = list(lcm_sides)
+        return {"lcm": {side: DrakeLcm(IN_PROCESS_URL) for side in lcm_sides}}
 
     @property
     def any_lcm(self) -> bool:

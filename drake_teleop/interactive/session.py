@@ -107,6 +107,7 @@ def build_session(
     operator_config = MeshcatOperatorConfig() if operator_config is None else operator_config
     # The bilateral config's operator parameters are the hand's (one spring law).
     config.operator = operator_config.hand
+    config.meshcat_publish_period = 1.0 / fps
     replay = ReplayExtension(MeshcatAnimation(frames_per_second=25))
     # 25 frames a second by default: smooth to a person, and fewer than half the messages
     # of Drake's 64 (a page on a slow machine falls behind a faster stream).
@@ -116,7 +117,6 @@ def build_session(
         script=None,
         meshcat=meshcat,
         extensions=[replay],
-        meshcat_publish_period=1.0 / fps,
     )
     builder = DiagramBuilder()
     builder.AddSystem(teleop.diagram)

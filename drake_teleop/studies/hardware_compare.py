@@ -28,7 +28,8 @@ def run_demo(duration: float, lcm_side: str | None) -> tuple[dict, float, float]
     kwargs = {}
     if lcm_side is not None:
         getattr(config, lcm_side).interface.kind = "lcm"
-        kwargs = {"lcm": {lcm_side: DrakeLcm("memq://")}, "fake_drivers": [lcm_side]}
+        config.fake_drivers = [lcm_side]
+        kwargs = {"lcm": {lcm_side: DrakeLcm("memq://")}}
     handles = MakeBilateralTeleopDiagram(
         config, DirectMapping.identity(3), script=demo_script(config), **kwargs
     )

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from drake_teleop.common.errors import InputError
 from drake_teleop.sweep.sweep_config import SweepSpec
+from drake_teleop.tasks.valve.metrics import summarize
 
 #: Columns every row has, before the grid and the metrics.
 ID_COLUMNS = ("sweep", "trial_id", "scene", "method", "trial", "seed", "status", "error")
@@ -113,7 +114,6 @@ def _trial_metrics(out: Path, row: dict) -> dict | None:
 def aggregate(out: Path, spec: SweepSpec, results: Results) -> list[dict]:
     """Per scene, method and grid point: the valve summary (``summarize``, the same
     statistics ``drake-teleop valve`` prints) of its finished trials."""
-    from drake_teleop.tasks.valve.metrics import summarize
 
     groups: dict[tuple, dict] = {}
     for row in results.rows:

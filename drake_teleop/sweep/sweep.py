@@ -30,7 +30,7 @@ from drake_teleop.sweep.results import (
     write_aggregate,
 )
 from drake_teleop.sweep.sweep_config import SweepSpec
-from drake_teleop.tasks.valve import fits as valve_mappings
+from drake_teleop.tasks.valve import fits as valve_fits
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.experiment import run_experiment
@@ -255,7 +255,7 @@ def run_sweep(
         results.drop_failed()
     done = results.done()
     todo = [t for t in tasks if t["trial_id"] not in done]
-    cache = str(Path(cache_dir) if cache_dir is not None else valve_mappings.default_cache_dir())
+    cache = str(Path(cache_dir) if cache_dir is not None else valve_fits.default_cache_dir())
     stats = {"trials": len(tasks), "ran": 0, "skipped": len(tasks) - len(todo), "failed": 0}
     t0 = time.perf_counter()
     task_wall = 0.0

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from drake_teleop.hardware.interface_config import FakeDriverConfig
 from drake_teleop.link.link_config import (
     ChannelConfig,
     FeedbackConfig,
@@ -53,8 +54,15 @@ class BilateralTeleopConfig:
         channel: the network on each direction (default: ideal).
         feedback: the delay-aware haptic feedback law (default ``auto``: full coupling
             at zero delay).
-        safety: the safety layer's limits (``safety.enabled = False``: today's diagram
+        safety: the safety layer's limits (``safety.enabled = False``: the diagram
             without channels and safety systems).
+        fake_drivers: the ``lcm`` sides whose driver is simulated in this same diagram
+            (:func:`~drake_teleop.hardware.fake_driver.add_fake_panda_driver`, the side's
+            world being the simulated one), on that side's LCM (give it a ``memq://``
+            one: nothing leaves the process).
+        fake_driver: the fake drivers' expiry and fallback damping.
+        meshcat_publish_period: the Meshcat visualizers' period (s); ``None``: Drake's
+            default (1/64 s).
     """
 
     time_step: float = 1e-3
@@ -72,6 +80,9 @@ class BilateralTeleopConfig:
     channel: ChannelConfig = field(default_factory=ChannelConfig)
     feedback: FeedbackConfig = field(default_factory=FeedbackConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
+    fake_drivers: list[str] = field(default_factory=list)
+    fake_driver: FakeDriverConfig = field(default_factory=FakeDriverConfig)
+    meshcat_publish_period: float | None = None
 
     def validate(self) -> None:
         """Raises ``ValueError`` naming the first bad field."""
@@ -130,6 +141,9 @@ class BilateralTeleopConfig:
         self._validate_interfaces()
         if len(self.meshcat_offset) != 3:
             raise ValueError(f"meshcat_offset must have 3 entries, got {self.meshcat_offset}")
+        p = self.meshcat_publish_period
+        if p is not None and not (np.isfinite(p) and p > 0):
+            raise ValueError(f"meshcat_publish_period must be > 0 s or None, got {p!r}")
         self.operator.validate()
         self.channel.validate()
         self.feedback.validate()
@@ -147,6 +161,22 @@ class BilateralTeleopConfig:
                     f"{side}.interface is lcm, which speaks Drake's Franka (Panda) driver "
                     f"messages; {side}.robot is {s.robot.name!r}, not a Panda with its hand"
                 )
+        for side in self.fake_drivers:
+            if side not in SIDES:
+                raise ValueError(f"fake_drivers: {side!r} is not a side; choose from {SIDES}")
+            if not getattr(self, side).interface.is_lcm:
+                raise ValueError(f"a fake driver on {side} needs {side}.interface.kind = 'lcm'")
+        for side in SIDES:
+            s = getattr(self, side)
+            if s.interface.is_lcm and side not in self.fake_drivers and s.valves:
+                raise ValueError(
+                    f"{side} has valves but talks to a real robot over LCM: a real valve's "
+                    "angle is not measured here; use a fake driver (--fake-driver) or no valves"
+                )
+        try:
+            self.fake_driver.validate()
+        except ValueError as e:
+            raise ValueError(f"fake_driver.{e}") from None
         a, b = self.local.interface, self.remote.interface
         if a.is_lcm and b.is_lcm and a.lcm_url == b.lcm_url and not a.lcm_url.startswith("memq"):
             shared = sorted(set(a.channels()) & set(b.channels()))

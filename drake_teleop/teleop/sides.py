@@ -90,8 +90,6 @@ def add_sides(
     extensions,
     *,
     lcm,
-    fake_drivers,
-    fake_driver_config,
     script,
     add,
     systems: dict,
@@ -106,7 +104,7 @@ def add_sides(
     lcm_sides, fakes, lcms = {}, {}, dict(lcm or {})
     for side in SIDES:
         cfg: SideConfig = getattr(config, side)
-        simulated = not cfg.interface.is_lcm or side in fake_drivers
+        simulated = not cfg.interface.is_lcm or side in config.fake_drivers
         robot = None
         if simulated:
             plant, sg, robot, side_valves = add_world(
@@ -141,14 +139,14 @@ def add_sides(
                 builder, side, cfg, lcm_system, lcms[side], finger_q=initial_finger(config), add=add
             )
             lcm_sides[side] = lcm_side
-            if side in fake_drivers:
+            if side in config.fake_drivers:
                 fakes[side] = add_fake_panda_driver(
                     builder,
                     lcm_system,
                     plant,
                     robot,
                     cfg.interface,
-                    fake=fake_driver_config,
+                    fake=config.fake_driver,
                     joint_friction=cfg.joint_damping,
                     gripper=cfg.gripper,
                     initial_width=config.operator.initial_gripper_width,

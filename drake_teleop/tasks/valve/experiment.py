@@ -29,6 +29,7 @@ from drake_teleop.common.io import (
 )
 from drake_teleop.robots import load_robot
 from drake_teleop.robots.panda import PANDA_ARM_JOINTS
+from drake_teleop.tasks.valve import plots as P
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.config_checks import (
@@ -361,7 +362,6 @@ def write_plots(
     out: Path, scene: ValveSceneConfig, first_arrays: dict, mappings: dict
 ) -> list[Path]:
     """The PNG figures of one run (first trial of each method)."""
-    from drake_teleop.tasks.valve import plots as P
 
     paths = []
     center = np.mean([X.translation() for X in grasp_transforms(scene, "local")], axis=0)

@@ -10,6 +10,7 @@ the plan into the :class:`~drake_teleop.operators.scripted.ScriptedOperator`'s w
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_teleop.operators.camera_plan import CameraStep
 from drake_teleop.operators.scripted_config import GRIPPER_OPEN_WIDTH, Waypoint
@@ -100,7 +101,6 @@ def task_script(
             through, keeping its orientation, after retreating from that valve
             (:func:`operator_via_points`); label ``"via"``.
     """
-    from pydrake.math import RigidTransform, RotationMatrix
 
     op = operator or TaskScriptConfig()
     if speed_scale <= 0:

@@ -20,9 +20,11 @@ import copy
 import time
 from pathlib import Path
 
+from pydrake.geometry import MeshcatAnimation
+
 from drake_teleop.hardware.options import RobotInterfaces
 from drake_teleop.robots import load_robot
-from drake_teleop.tasks.valve import fits as valve_mappings
+from drake_teleop.tasks.valve import fits as valve_fits
 from drake_teleop.tasks.valve import script as valve_script
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.arrays import (
@@ -53,6 +55,7 @@ from drake_teleop.tasks.valve.trial_sim import (
     simulate,
 )
 from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
+from drake_teleop.teleop.split_run import ParallelSides
 
 __all__ = [
     "BLOCK_NAME",
@@ -75,7 +78,7 @@ def fit_scene_mapping(
     scene ``sc`` with the config's fit settings (``fit.iterative``, ``fit.nn``) and cache
     choice (``output.use_cache``; ``cache_dir`` default
     :func:`~drake_teleop.tasks.valve.fits.default_cache_dir`)."""
-    return valve_mappings.fit_mapping(
+    return valve_fits.fit_mapping(
         method,
         sc,
         cache_dir=cache_dir if config.output.use_cache else False,
@@ -150,8 +153,8 @@ def run_trial(
     cfg = ValveExperimentConfig() if config is None else config
     n_valves = cfg.scene.valves
     valves = None if n_valves is None else list(range(n_valves))
-    if method not in valve_mappings.METHODS:
-        raise ValueError(f"unknown method {method!r}; choose from {valve_mappings.METHODS}")
+    if method not in valve_fits.METHODS:
+        raise ValueError(f"unknown method {method!r}; choose from {valve_fits.METHODS}")
     if robots is None:
         robots = {side: load_robot(getattr(cfg.robots, side)) for side in ("local", "remote")}
     check_scene(scene, robots)
@@ -162,8 +165,6 @@ def run_trial(
         fit_info = {**fit_info, "fit_wall_s": time.perf_counter() - t0}
     animation, extensions = None, []
     if meshcat is not None:
-        from pydrake.geometry import MeshcatAnimation
-
         animation = MeshcatAnimation(frames_per_second=25)
         extensions.append(ReplayExtension(animation))
     config, X_WE0 = make_config(sc, method, mapping, trial, robots=robots, run=cfg.run)
@@ -211,7 +212,7 @@ def run_trial(
         t_max = 3.0 * t_max
     refit = None
     if sc.events and method != "direct":
-        refit = valve_mappings.online_refit(
+        refit = valve_fits.online_refit(
             method, sc, mapping, settings=_refit_settings(cfg, method)
         )
 
@@ -231,9 +232,7 @@ def run_trial(
     split = None
     if cfg.run.parallel_sides:
         # Each side in its own process, in lockstep at the reference samples: the same
-        # floats in less wall time on two free cores (scenarios.bilateral_split).
-        from drake_teleop.teleop.split_run import ParallelSides
-
+        # floats in less wall time on two free cores (teleop.split_run).
         split = ParallelSides(build)
         handles, sim = split.handles, split.simulator
         advance = split.advance_to

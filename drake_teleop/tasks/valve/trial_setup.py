@@ -16,8 +16,15 @@ import copy
 import dataclasses
 
 import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.systems.primitives import DiscreteTimeDelay, Multiplexer
 
+from drake_teleop.common.pose_config import PoseConfig
+from drake_teleop.mappings import quaternion as quat
+from drake_teleop.operators.camera import CameraOperator
 from drake_teleop.operators.camera_config import CameraOperatorParams
+from drake_teleop.robots import solve_start_configuration
+from drake_teleop.robots.panda import GripperConfig
 from drake_teleop.tasks.valve import script as valve_script
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.run_options import (
@@ -31,8 +38,10 @@ from drake_teleop.tasks.valve.scene.geometry import (
     moving_box_config,
     valve_transforms,
 )
+from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
 from drake_teleop.teleop.replay import ReplayRecorder
-from drake_teleop.world.world import SceneExtension
+from drake_teleop.world.world import SceneExtension, ee_pose
+from drake_teleop.world.world_config import BoxConfig, SideConfig, ValveConfig
 
 __all__ = [
     "BLOCK_NAME",
@@ -102,10 +111,6 @@ def remote_start_configuration(config, mapping, X_WE_local):
 
     Starting there means the remote robot is not yanked by a reference jump at t = 0.
     """
-    from pydrake.math import RigidTransform, RotationMatrix
-
-    from drake_teleop.mappings import quaternion as quat
-    from drake_teleop.robots import solve_start_configuration
 
     p, q = mapping.forward(X_WE_local.translation(), X_WE_local.rotation().ToQuaternion().wxyz())
     X = RigidTransform(RotationMatrix(quat.to_matrix(q)), p)
@@ -152,13 +157,6 @@ def make_config(
     Raises:
         ValueError: a negative or non-finite ``trial.valve_friction_scale``.
     """
-    from pydrake.math import RollPitchYaw
-
-    from drake_teleop.common.pose_config import PoseConfig
-    from drake_teleop.robots.panda import GripperConfig
-    from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
-    from drake_teleop.world.world import ee_pose
-    from drake_teleop.world.world_config import BoxConfig, SideConfig, ValveConfig
 
     scale = trial.valve_friction_scale
     if not np.isfinite(scale) or scale < 0:
@@ -232,10 +230,6 @@ def camera_operator_factory(sc, goals, watched: str, trial, camera: CameraOperat
     the video (delayed by ``latency_s`` and with the camera's errors), the local side
     directly (no latency, the errors times ``local_view_error_scale``).
     """
-    from pydrake.math import RigidTransform
-    from pydrake.systems.primitives import DiscreteTimeDelay, Multiplexer
-
-    from drake_teleop.operators.camera import CameraOperator
 
     cam = dataclasses.replace(camera)
     if watched == "local":

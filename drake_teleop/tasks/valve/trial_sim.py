@@ -24,6 +24,8 @@ from drake_teleop.tasks.valve.arrays import (
 )
 from drake_teleop.tasks.valve.metrics import trial_metrics
 from drake_teleop.tasks.valve.trial_setup import check_replay_paths
+from drake_teleop.teleop.handles import logs_to_dict
+from drake_teleop.teleop.split import merge_link_stats
 
 __all__ = ["TrialRun", "simulate"]
 
@@ -59,7 +61,6 @@ def simulate(run: TrialRun, handles, sim, advance, split):
             run's :meth:`ParallelSides.advance_to`).
         split: the :class:`ParallelSides` of a split run, or ``None``.
     """
-    from drake_teleop.teleop.handles import logs_to_dict
 
     sc, method, trial, mapping, fit_info = run.sc, run.method, run.trial, run.mapping, run.fit_info
     valves, goals, t_max, progress, camera = (
@@ -108,7 +109,6 @@ def simulate(run: TrialRun, handles, sim, advance, split):
         )
     else:
         # The remote half's logs, link and mapping (its world, its receivers).
-        from drake_teleop.teleop.split import merge_link_stats
 
         remote = split.remote_report()
         logs = _merge_logs(logs, remote["logs"])

@@ -6,6 +6,7 @@ Frames as in :mod:`~drake_teleop.tasks.valve.scene.config`: ``W`` a side's world
 """
 
 import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_teleop.common.pose_config import PoseConfig
 from drake_teleop.mappings import quaternion as quat
@@ -67,7 +68,6 @@ def block_transform(scene: ValveSceneConfig, side: str, t: float | None = None):
 def valve_transforms(scene: ValveSceneConfig, side: str, t: float | None = None) -> list:
     """``X_WV`` for each valve on ``side`` (at time ``t``; ``None``: at the start)."""
     sc = _side(scene, side)
-    from pydrake.math import RigidTransform, RotationMatrix
 
     X_WK = block_transform(scene, side, t)
     return [
@@ -117,7 +117,6 @@ def grasp_poses(scene: ValveSceneConfig) -> tuple[Poses, Poses]:
 def handle_end_transforms(scene: ValveSceneConfig, side: str, angle_rad: float = 0.0) -> list:
     """For each valve on ``side``, the two ends of the handle bar (at ``angle_rad``) as
     poses with the grasp's orientation: ``[X_WE+, X_WE-]`` per valve."""
-    from pydrake.math import RigidTransform
 
     half = 0.5 * scene.valve.handle_length
     out = []
