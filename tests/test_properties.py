@@ -91,8 +91,8 @@ def _rotate(q, offsets, dim):
 @st.composite
 def scenes(draw, dim):
     """``(local, remote)`` poses of 2-4 objects with 1-3 points each."""
-    n_objects = draw(st.integers(2, 4), label="objects")
-    n_s = draw(st.integers(1, 3), label="N_s")
+    n_objects = draw(st.integers(2, 4))
+    n_s = draw(st.integers(1, 3))
     centres = draw(arrays(np.float64, (n_objects, dim), elements=_floats(0.0, 1.0)))
     moves = draw(arrays(np.float64, (n_objects, dim), elements=_floats(-0.1, 0.1)))
     if dim == 2:
