@@ -1,8 +1,11 @@
 """Bad input: every case raises a clear error naming the problem."""
 
+import contextlib
 import functools
 import json
+import os
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -145,22 +148,63 @@ def test_fit_rejects_one_point_with_two_targets(fit):
     local, remote = scene(4)
     lp = local.positions.copy()
     lp[3] = lp[1]
-    with pytest.raises(MappingInputError, match="poses 1 and 3 have the same position"):
+    with pytest.raises(
+        MappingInputError, match=r"local poses 1 and 3 are 0 m apart .* different remote targets"
+    ):
         fit(Poses(lp, local.quaternions), remote)
 
 
-@pytest.mark.parametrize("gap", [1e-120, 2.2e-309, 1e-8])
-def test_iterative_fit_rejects_distinct_points_closer_than_a_micrometre(gap):
-    # Found by the property tests: points 1e-120 m apart let the fit choose rotation kernels
-    # 1e-102 m wide (angular velocity maps of 1e85, backward velocities wrong by 100 %), and
-    # 2.2e-309 m apart their distance underflowed to 0 (ZeroDivisionError).
+@pytest.mark.parametrize("fit", FITS)
+@pytest.mark.parametrize("gap", [1e-120, 2.2e-309, 5.55e-17, 1e-8, 9e-7])
+def test_coinciding_points_with_agreeing_targets_are_one_point(fit, gap):
+    """Points closer than a micrometre, whose targets agree within one, are merged by every
+    fit and reported; the fit then equals the fit without the copy. Found by the property
+    tests: points 1e-120 m apart once let the iterative fit choose rotation kernels 1e-102 m
+    wide, and 2.2e-309 m apart their distance underflowed to 0."""
     local, remote = scene(4)
     lp, rp = local.positions.copy(), remote.positions.copy()
     lp[1, 0] = 0.0  # so that a gap of 1e-120 is representable
-    lp[3], rp[3] = lp[1] + [gap, 0.0], rp[1]
-    assert np.any(lp[3] != lp[1])
-    with pytest.raises(MappingInputError, match="local poses 1 and 3 are .* m apart"):
-        IterativeMapping.fit(Poses(lp, local.quaternions), Poses(rp, remote.quaternions))
+    copy_l = np.vstack([lp, lp[1] + [gap, 0.0]])
+    copy_r = np.vstack([rp, rp[1] + [0.0, gap]])
+    assert np.any(copy_l[4] != copy_l[1])
+    lq = np.vstack([local.quaternions, local.quaternions[1]])
+    rq = np.vstack([remote.quaternions, remote.quaternions[1]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the flow's 5 steps do not converge
+        m = fit(Poses(copy_l, lq), Poses(copy_r, rq))
+        ref = fit(Poses(lp, local.quaternions), Poses(rp, remote.quaternions))
+    assert m.fit_report.merged_points == [[1, 4]]
+    assert ref.fit_report.merged_points == []
+    x = np.random.default_rng(1).uniform(0, 1, (20, 2))
+    q = quat.from_yaw(np.linspace(-1.0, 1.0, 20))
+    for a, b in zip(m.forward(x, q), ref.forward(x, q), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("fit", FITS)
+def test_coinciding_points_with_conflicting_targets_are_refused(fit):
+    local, remote = scene(4)
+    lp, rp = local.positions.copy(), remote.positions.copy()
+    lp[3], rp[3] = lp[1] + [3e-7, 0.0], rp[1] + [2e-6, 0.0]
+    with pytest.raises(
+        MappingInputError,
+        match=r"^local poses 1 and 3 are 3e-07 m apart \(closer than 1e-06 m: one point\) "
+        r"but have different remote targets \(position differs by 2e-06 m",
+    ):
+        fit(Poses(lp, local.quaternions), Poses(rp, remote.quaternions))
+    # An orientation offset that differs is a conflict too; a free orientation is not.
+    rp[3] = rp[1]
+    q = remote.quaternions.copy()
+    q[3] = quat.multiply(quat.from_yaw(np.array([1e-3])), q[1:2])[0]
+    lq = local.quaternions.copy()
+    lq[3] = lq[1]
+    with pytest.raises(MappingInputError, match="orientation offset by 0.001 rad"):
+        fit(Poses(lp, lq), Poses(rp, q))
+    w = [1.0, 1.0, 1.0, 0.0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = fit(Poses(lp, lq, w), Poses(rp, q, w))
+    assert m.fit_report.merged_points == [[1, 3]]
 
 
 def test_fit_accepts_repeated_point_with_same_target():
@@ -169,7 +213,7 @@ def test_fit_accepts_repeated_point_with_same_target():
     lq, rq = local.quaternions.copy(), remote.quaternions.copy()
     lp[3], rp[3], lq[3], rq[3] = lp[1], rp[1], lq[1], rq[1]
     m = IterativeMapping.fit(Poses(lp, lq), Poses(rp, rq))
-    assert m.fit_report.converged
+    assert m.fit_report.converged and m.fit_report.merged_points == [[1, 3]]
     p2, q2 = m.forward(lp, lq)
     assert np.linalg.norm(p2 - rp, axis=1).mean() <= 1e-3
     assert np.abs(p2[3] - p2[1]).max() == 0.0 and np.abs(q2[3] - q2[1]).max() == 0.0
@@ -299,6 +343,31 @@ def test_load_rejects_garbage(tmp_path):
     path.write_bytes(b"\x00not a zip file at all" * 10)
     with pytest.raises(MappingFileError, match="not a readable"):
         load_mapping(path)
+
+
+def _open_paths() -> set[str]:
+    """The files this process holds open (Linux: /proc/self/fd)."""
+    fds = Path("/proc/self/fd")
+    out = set()
+    for fd in fds.iterdir():
+        with contextlib.suppress(OSError):
+            out.add(os.readlink(fd))
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/fd").is_dir(), reason="needs /proc/self/fd")
+@pytest.mark.parametrize("keep", [0.1, 0.5, 0.9, 0.999])
+def test_load_of_a_truncated_file_closes_it_and_says_so_in_one_line(tmp_path, keep):
+    path = tmp_path / "truncated.npz"
+    DirectMapping.identity(3).save(path)
+    data = path.read_bytes()
+    path.write_bytes(data[: int(len(data) * keep)])
+    with pytest.raises(MappingFileError, match="not a readable drake_teleop mapping") as e:
+        load_mapping(path)
+    assert "\n" not in str(e.value) and str(path) in str(e.value)
+    # Closed at once, not when the garbage collector finds the handle: the exception (and
+    # its frames) are still alive here.
+    assert str(path.resolve()) not in _open_paths()
 
 
 def test_load_rejects_foreign_npz(tmp_path):

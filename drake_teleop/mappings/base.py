@@ -61,6 +61,9 @@ class FitReport:
         max_position_error_m: worst point's position error.
         max_orientation_error_rad: worst point's rotation angle error.
         extra: method-specific details (JSON-serialisable).
+        merged_points: groups of input pose indices that coincided (closer than
+            ``poses.MERGE_DISTANCE``, with agreeing targets) and were fitted as one pair;
+            the errors above are over the pairs fitted.
     """
 
     position_error_m: float
@@ -72,6 +75,7 @@ class FitReport:
     max_position_error_m: float | None = None
     max_orientation_error_rad: float | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    merged_points: list[list[int]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -106,6 +110,17 @@ class FitReport:
             "max_position_error_m": (lambda x: x is None or number(x), "a number or null"),
             "max_orientation_error_rad": (lambda x: x is None or number(x), "a number or null"),
             "extra": (lambda x: isinstance(x, dict), "a mapping"),
+            "merged_points": (
+                lambda x: (
+                    isinstance(x, list)
+                    and all(
+                        isinstance(g, list)
+                        and all(isinstance(i, int) and not isinstance(i, bool) for i in g)
+                        for g in x
+                    )
+                ),
+                "a list of lists of integers",
+            ),
         }
         required = ("position_error_m", "orientation_error_rad", "train_time_s", "converged")
         for name in required:
@@ -362,7 +377,9 @@ def load_mapping(path) -> Mapping:
     if not path.is_file():
         raise FileNotFoundError(f"no mapping file at {path}")
     try:
-        with np.load(path, allow_pickle=False) as z:
+        # Opened here, not by np.load: np.load leaves its own handle open when the archive
+        # is unreadable (a truncated file), until the garbage collector finds it.
+        with open(path, "rb") as f, np.load(f, allow_pickle=False) as z:
             if "meta" not in z.files:
                 raise MappingFileError(f"{path} is not a drake_teleop mapping file (no metadata)")
             meta = json.loads(str(z["meta"][()]))
@@ -370,7 +387,10 @@ def load_mapping(path) -> Mapping:
     except MappingFileError:
         raise
     except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError, TypeError) as e:
-        raise MappingFileError(f"{path} is not a readable drake_teleop mapping file: {e}") from e
+        why = " ".join(str(e).split()) or type(e).__name__  # one line
+        raise MappingFileError(
+            f"{path} is not a readable drake_teleop mapping file (truncated or corrupt?): {why}"
+        ) from None
     if not isinstance(meta, dict) or meta.get("format") != FILE_FORMAT:
         raise MappingFileError(f"{path} is not a drake_teleop mapping file")
     if meta.get("version") != FILE_VERSION:
