@@ -95,7 +95,7 @@ def test_bad_spec_file_exits_2_before_any_trial(tmp_path, capsys):
     assert not out.exists()  # nothing ran, nothing written
     (tmp_path / "broken.yaml").write_text("grid: [mu: 1\n")
     assert cli.main(["sweep", str(tmp_path / "broken.yaml")]) == 2
-    assert "not valid YAML" in capsys.readouterr().err
+    assert "broken.yaml is not a valid sweep spec: line 2" in capsys.readouterr().err
     assert cli.main(["sweep", str(spec), "--workers", "0"]) == 2
 
 

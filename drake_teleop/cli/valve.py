@@ -8,10 +8,7 @@ import os
 import sys
 from pathlib import Path
 
-from pydrake.common.yaml import (
-    yaml_dump_typed,
-    yaml_load_typed,
-)
+from pydrake.common.yaml import yaml_dump_typed
 
 from drake_teleop.cli._link import add_link_arguments
 from drake_teleop.cli._options import (
@@ -21,6 +18,7 @@ from drake_teleop.cli._options import (
 from drake_teleop.cli._output import prepare_out_dir
 from drake_teleop.cli._robots import add_robot_arguments
 from drake_teleop.common import interrupt
+from drake_teleop.common.config_io import load_typed_text
 from drake_teleop.common.errors import (
     EXIT_FAILED_TRIALS,
     EXIT_INTERRUPTED,
@@ -201,10 +199,18 @@ def _from_manifest(path: Path, given: dict):
         )
     config = load_config(cfg["experiment_yaml"], f"{path}: config.experiment_yaml")
     try:
-        scene = yaml_load_typed(schema=ValveSceneConfig, data=cfg["scene_yaml"])
+        if not isinstance(cfg.get("scene_yaml"), str):
+            raise KeyError("scene_yaml")
         trial_params = [valve_trials.TrialParams(**t) for t in cfg["trials"]]
-    except (KeyError, TypeError, RuntimeError) as e:
+    except (KeyError, TypeError) as e:
         raise ManifestError(f"{path}: config.scene_yaml / config.trials unreadable: {e}") from None
+    scene = load_typed_text(
+        ValveSceneConfig,
+        cfg["scene_yaml"],
+        f"{path}: config.scene_yaml",
+        what="valve scene",
+        error=ManifestError,
+    )
     try:
         check_scene(scene)
     except SceneError as e:

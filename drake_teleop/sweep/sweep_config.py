@@ -25,8 +25,7 @@ import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
+from drake_teleop.common.config_io import load_yaml_data, read_yaml_text
 from drake_teleop.common.config_paths import (
     leaf_paths,
     nearest_paths,
@@ -345,11 +344,9 @@ def load_sweep_spec(path) -> SweepSpec:
     path = Path(path)
     if not path.is_file():
         raise SweepSpecError(f"no sweep spec at {path}")
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        first = str(e).strip().splitlines()[0]
-        raise SweepSpecError(f"{path} is not valid YAML: {first}") from None
+    # Syntax errors with their line, duplicate keys with both lines.
+    text = read_yaml_text(path, what="sweep spec", error=SweepSpecError)
+    raw = load_yaml_data(text, str(path), what="sweep spec", error=SweepSpecError)
     try:
         return check_spec(raw, base=path.parent, where=str(path))
     except SweepSpecError as e:

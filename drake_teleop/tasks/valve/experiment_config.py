@@ -30,13 +30,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
 from pydrake.common.yaml import (
     yaml_dump_typed,
     yaml_load_typed,
 )
 
-from drake_teleop.common.config_io import one_line
+from drake_teleop.common.config_io import load_yaml_data, one_line, read_yaml_text
 from drake_teleop.common.config_paths import (
     set_path,
     walk_data,
@@ -274,10 +273,7 @@ def load_config(text: str, where: str) -> ValveExperimentConfig:
         ConfigError: not YAML, an unknown field (with the nearest valid paths), a wrong
             type or a non-finite number: one line naming ``where`` and the field's path.
     """
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        raise ConfigError(f"{where} is not valid YAML: {one_line(e)}") from None
+    raw = load_yaml_data(text, where)  # syntax (with the line) and duplicate keys
     try:
         walk_data(ValveExperimentConfig, {} if raw is None else raw)
     except ConfigError as e:
@@ -293,9 +289,8 @@ def load_config(text: str, where: str) -> ValveExperimentConfig:
 def load_config_file(path) -> ValveExperimentConfig:
     """:func:`load_config` of a file (``--config``)."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"no valve experiment config file at {path}")
-    return load_config(path.read_text(), str(path))
+    text = read_yaml_text(path, what="valve experiment config")
+    return load_config(text, str(path))
 
 
 def fit_overrides(settings, defaults) -> dict:
