@@ -143,7 +143,12 @@ def test_options_override_only_the_fields_they_set(capsys, tmp_path):
         ("methods: iterative\n", "methods: must be a list (a string each)"),
         ("link:\n  channel:\n    outages: [{start: 1}]\n", "outages[0].start: unknown field"),
         ("[1, 2]\n", "must be a mapping of ValveExperimentConfig's fields"),
-        ("run: [x\n", "is not valid YAML"),
+        ("run: [x\n", "is not a valid valve experiment config: line 2, column 1"),
+        (
+            "trials: 1\nseed: 2\ntrials: 3\n",
+            "key 'trials' appears twice in one mapping (lines 1 and 3)",
+        ),
+        ("run:\n\treference_rate_hz: 10\n", "line 2, column 1: a tab character"),
     ],
 )
 def test_a_bad_config_file_is_a_one_line_error_naming_the_path(text, fragment, tmp_path, capsys):

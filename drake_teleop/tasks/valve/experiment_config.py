@@ -273,7 +273,8 @@ def load_config(text: str, where: str) -> ValveExperimentConfig:
         ConfigError: not YAML, an unknown field (with the nearest valid paths), a wrong
             type or a non-finite number: one line naming ``where`` and the field's path.
     """
-    raw = load_yaml_data(text, where)  # syntax (with the line) and duplicate keys
+    # Syntax (with the line) and duplicate keys (with both lines).
+    raw = load_yaml_data(text, where, what="valve experiment config")
     try:
         walk_data(ValveExperimentConfig, {} if raw is None else raw)
     except ConfigError as e:
