@@ -1,4 +1,5 @@
-"""Output folders of the commands: fresh by default, never written over unasked."""
+"""Output folders of the commands: fresh by default, never written over unasked; whether a
+path can be a folder at all is :mod:`drake_teleop.common.out_dir`'s to decide."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import time
 from pathlib import Path
 
 from drake_teleop.common.errors import InputError
+from drake_teleop.common.out_dir import check_out_dir, make_out_dir
 
 
 def fresh_run_dir(prefix: str, root: Path = Path("runs")) -> Path:
@@ -28,15 +30,14 @@ def prepare_out_dir(out: Path | None, force: bool, *, command: str) -> Path:
         command: the subcommand's name, for the folder prefix and the messages.
 
     Raises:
-        InputError: ``out`` is a file, or a non-empty folder and ``force`` is False.
+        InputError: ``out`` cannot be a folder (a file, a dangling link, under a file, a
+            place nothing can be created: :func:`~drake_teleop.common.out_dir.check_out_dir`),
+            or is a non-empty folder and ``force`` is False.
     """
-    out = fresh_run_dir(command) if out is None else Path(out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out} exists and is not a folder")
+    out = check_out_dir(fresh_run_dir(command) if out is None else Path(out))
     if out.is_dir() and any(out.iterdir()) and not force:
         raise InputError(
             f"--out {out} exists and is not empty; choose another "
             "--out or pass --force to write into it (files of the same names are replaced)"
         )
-    out.mkdir(parents=True, exist_ok=True)
-    return out
+    return make_out_dir(out)

@@ -27,6 +27,7 @@ from drake_teleop.common.errors import (
 )
 from drake_teleop.common.io import save_figure_atomic, write_json_atomic
 from drake_teleop.common.manifest import Manifest
+from drake_teleop.common.out_dir import check_out_dir, make_out_dir
 from drake_teleop.hardware.options import (
     add_interface_arguments,
     interfaces_from_args,
@@ -99,10 +100,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _out_dir(out: Path | None, force: bool, plots: bool) -> Path:
-    if out is None:
-        out = fresh_run_dir("bilateral")
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out} exists and is not a folder")
+    out = check_out_dir(fresh_run_dir("bilateral") if out is None else out)
     names = _OUTPUTS if plots else _OUTPUTS[2:]
     existing = [n for n in names if (out / n).exists()]
     if existing and not force:
@@ -110,8 +108,7 @@ def _out_dir(out: Path | None, force: bool, plots: bool) -> Path:
             f"{out} already has {', '.join(existing)}; pass --force to "
             "overwrite or choose another --out"
         )
-    out.mkdir(parents=True, exist_ok=True)
-    return out
+    return make_out_dir(out)
 
 
 def _plots(logs: dict, out: Path) -> None:

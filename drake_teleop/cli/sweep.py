@@ -7,6 +7,7 @@ from pathlib import Path
 
 from drake_teleop.cli._options import positive_int
 from drake_teleop.common.errors import InputError
+from drake_teleop.common.out_dir import check_out_dir
 from drake_teleop.sweep.sweep import run_sweep
 from drake_teleop.sweep.sweep_config import load_sweep_spec
 
@@ -60,6 +61,8 @@ def run(args: argparse.Namespace) -> int:
     # Bad input raises InputError (SweepSpecError, SweepFolderError): one line, exit 2.
     spec = load_sweep_spec(args.spec)
     out = args.out if args.out is not None else Path("runs") / f"sweep-{spec.name}"
+    if args.cache_dir is not None:  # made by the workers: a bad one would fail every trial
+        check_out_dir(args.cache_dir, option="--cache-dir")
     try:
         stats = run_sweep(
             spec,

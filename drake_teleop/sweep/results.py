@@ -9,6 +9,7 @@ import os
 from pathlib import Path
 
 from drake_teleop.common.errors import InputError
+from drake_teleop.common.out_dir import check_out_dir, make_out_dir
 from drake_teleop.sweep.sweep_config import SweepSpec
 from drake_teleop.tasks.valve.metrics import summarize
 
@@ -87,17 +88,24 @@ def _missing(v) -> bool:
 
 def check_folder(out: Path, spec: SweepSpec) -> None:
     """The folder is new, or holds this very sweep (then it resumes)."""
+    out = check_out_dir(out, error=SweepFolderError)
     spec_file = out / "spec.json"
     if spec_file.is_file():
-        saved = json.loads(spec_file.read_text())
-        if saved != spec.as_dict():
+        try:
+            saved = json.loads(spec_file.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
             raise SweepFolderError(
-                f"{out} holds another sweep ({saved.get('name')!r}, a different spec); "
+                f"{spec_file} cannot be read ({e}); give a new --out to run this sweep"
+            ) from None
+        if saved != spec.as_dict():
+            name = saved.get("name") if isinstance(saved, dict) else None
+            raise SweepFolderError(
+                f"{out} holds another sweep ({name!r}, a different spec); "
                 "give a new --out to run this one"
             )
     elif out.is_dir() and any(out.iterdir()):
         raise SweepFolderError(f"{out} is not empty and holds no sweep; give a new --out")
-    out.mkdir(parents=True, exist_ok=True)
+    make_out_dir(out, error=SweepFolderError)
     tmp = out / ".spec.json.tmp"
     tmp.write_text(json.dumps(spec.as_dict(), indent=2))
     os.replace(tmp, spec_file)
