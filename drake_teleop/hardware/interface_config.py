@@ -112,8 +112,9 @@ class FakeDriverConfig:
     def validate(self) -> None:
         if not np.isfinite(self.expire_sec) or self.expire_sec <= 0:
             raise ValueError(f"expire_sec must be > 0 s, got {self.expire_sec!r}")
-        if len(self.damping) != 7 or not np.all(np.isfinite(self.damping)):
-            raise ValueError(f"damping must be 7 finite numbers, got {self.damping}")
+        d = np.asarray(self.damping, dtype=float)
+        if d.shape != (7,) or not np.all(np.isfinite(d)) or np.any(d < 0):
+            raise ValueError(f"damping must be 7 finite numbers >= 0, got {self.damping}")
 
 
 __all__ = ["INTERFACES", "FakeDriverConfig", "InterfaceConfig"]

@@ -24,6 +24,22 @@ from drake_teleop.robots.robot_config import RobotError
 from drake_teleop.world.world_config import SideConfig
 
 SIDES = ("local", "remote")
+#: The ``contact_model`` names Drake's ``MultibodyPlantConfig`` accepts.
+CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
+#: The ``discrete_contact_approximation`` names it accepts ("": the plant's default).
+DISCRETE_CONTACT_APPROXIMATIONS = ("sap", "tamsi", "lagged", "similar", "")
+
+
+def _pose(pose, what: str) -> None:
+    try:
+        pose.transform()
+    except ValueError as e:
+        raise ValueError(f"{what}: {e}") from None
+
+
+def _non_negative(value, what: str) -> None:
+    if not np.isfinite(value) or value < 0:
+        raise ValueError(f"{what} must be a finite number >= 0, got {value!r}")
 
 
 @dataclass
@@ -94,6 +110,18 @@ class BilateralTeleopConfig:
             raise ValueError(
                 f"reference_latency_s must be >= 0 seconds, got {self.reference_latency_s!r}"
             )
+        # Checked here, not when the plants are built: a name Drake does not know would
+        # otherwise stop the run after the diagram's other parts were made.
+        if self.contact_model not in CONTACT_MODELS:
+            raise ValueError(
+                f"contact_model must be one of {list(CONTACT_MODELS)}, got {self.contact_model!r}"
+            )
+        if self.discrete_contact_approximation not in DISCRETE_CONTACT_APPROXIMATIONS:
+            raise ValueError(
+                "discrete_contact_approximation must be one of "
+                f"{[n for n in DISCRETE_CONTACT_APPROXIMATIONS if n]}, "
+                f"got {self.discrete_contact_approximation!r}"
+            )
         ratio = self.reference_period / self.time_step
         if abs(ratio - round(ratio)) > 1e-9:
             raise ValueError(
@@ -114,18 +142,29 @@ class BilateralTeleopConfig:
                 )
             if not np.isfinite(s.gain_scale) or s.gain_scale <= 0:
                 raise ValueError(f"{side}.gain_scale must be > 0, got {s.gain_scale}")
+            _non_negative(s.nullspace_stiffness, f"{side}.nullspace_stiffness")
+            _non_negative(s.joint_damping, f"{side}.joint_damping")
+            for name in ("kp", "kd"):
+                _non_negative(getattr(s.gripper, name), f"{side}.gripper.{name}")
+            if not np.isfinite(s.gripper.force_limit) or s.gripper.force_limit <= 0:
+                raise ValueError(
+                    f"{side}.gripper.force_limit must be > 0 N, got {s.gripper.force_limit!r}"
+                )
             if s.gains is not None:
                 try:
                     s.gains.validate()
                 except ValueError as e:
                     raise ValueError(f"{side}.gains: {e}") from None
-            s.base.transform()
-            for i, box in enumerate(s.obstacles + ([s.table] if s.with_table else [])):
+            _pose(s.base, f"{side}.base")
+            boxes = [(f"obstacles[{i}]", b) for i, b in enumerate(s.obstacles)]
+            for i, (where, box) in enumerate(
+                boxes + ([("table", s.table)] if s.with_table else [])
+            ):
                 if len(box.size) != 3 or min(box.size) <= 0:
                     raise ValueError(
                         f"{side} box {box.name or i} needs 3 positive sizes, got {box.size}"
                     )
-                box.pose.transform()
+                _pose(box.pose, f"{side}.{where}.pose")
             if len(s.moving_box) > 1:
                 raise ValueError(f"{side}.moving_box: at most one, got {len(s.moving_box)}")
             if any(v.on_moving_box for v in s.valves) and not s.moving_box:
@@ -133,7 +172,7 @@ class BilateralTeleopConfig:
             for mb in s.moving_box:
                 mb.validate(f"{side}.moving_box")
             for i, valve in enumerate(s.valves):
-                valve.pose.transform()
+                _pose(valve.pose, f"{side}.valves[{i}].pose")
                 try:
                     valve.params.validate()
                 except ValueError as e:
@@ -189,6 +228,8 @@ class BilateralTeleopConfig:
 
 
 __all__ = [
+    "CONTACT_MODELS",
+    "DISCRETE_CONTACT_APPROXIMATIONS",
     "SIDES",
     "BilateralTeleopConfig",
 ]
