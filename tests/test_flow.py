@@ -3,6 +3,11 @@ files, interruption and reproducibility (the shared contract is in test_contract
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+import time
 import warnings
 
 import numpy as np
@@ -372,6 +377,63 @@ def test_time_budget_returns_unconverged_with_warning():
         m = FlowMapping.fit(local, remote, max_seconds=0.5, progress=False)
     assert not m.fit_report.converged
     assert m.fit_report.position_error_m > 1e-3
+
+
+#: One step of the fit, generously: an Adam step of the toy N_s = 10 fit took ~5 ms and a
+#: Levenberg-Marquardt iteration (a step too) ~0.45 s on the busy 2-core development
+#: machine; the budget is to hold within 10 % plus one step.
+ONE_STEP_S = 0.6
+
+
+@pytest.mark.parametrize("budget", [1e-9, 0.05, 0.3])
+def test_the_time_budget_covers_the_whole_call(budget):
+    local, remote, _ = toy_poses(10)
+    t0 = time.perf_counter()
+    with pytest.warns(RuntimeWarning, match=f"max_seconds={budget:g}"):
+        m = FlowMapping.fit(local, remote, max_seconds=budget, progress=False)
+    elapsed = time.perf_counter() - t0
+    assert elapsed <= 1.1 * budget + ONE_STEP_S
+    assert not m.fit_report.converged
+    # A mapping all the same: the start (the identity flow) or the best found so far.
+    p, _ = m.forward(local.positions, local.quaternions)
+    assert np.isfinite(p).all() and m.fit_report.train_time_s <= elapsed
+
+
+_FRESH_FIT = """
+import json, sys, time, warnings
+from drake_teleop.mappings import FlowMapping
+from drake_teleop.tasks.toy2d.scene import toy_poses
+local, remote, _ = toy_poses(10)
+out = []
+for budget in map(float, sys.argv[1:]):
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = FlowMapping.fit(local, remote, max_seconds=budget, progress=False)
+    out.append([budget, time.perf_counter() - t0, m.fit_report.iterations, "torch" in sys.modules])
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.slow
+def test_a_first_fit_in_a_process_keeps_its_budget_through_the_imports():
+    """A process's first fit imports torch (~1.4 s), its optimiser (~2.4 s) and loads the
+    evaluation kernels: all of it within the budget (1e-9 s took 2.7 s, 10 s took 12.7 s)."""
+    budgets = ["1e-9", "0.5", "1e-9", "8"]
+    proc = subprocess.run(
+        [sys.executable, "-c", _FRESH_FIT, *budgets],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
+    assert proc.returncode == 0, proc.stderr
+    runs = json.loads(proc.stdout)
+    for budget, elapsed, _, _ in runs:
+        assert elapsed <= 1.1 * budget + ONE_STEP_S, (budget, elapsed)
+    # A spent budget trains nothing; 8 s leaves time to train after the imports.
+    assert runs[0][2] == 0
+    assert runs[-1][2] > 0 and runs[-1][3]
 
 
 @pytest.mark.parametrize(

@@ -62,6 +62,12 @@ _PATIENCE = 150
 _FIRST_SPREAD = 1.0
 
 
+def warm_up() -> None:
+    """Import what the first optimiser imports (``torch._dynamo``, ~2.4 s measured), so a
+    fit's budget is not spent there (``_budget`` runs this in a thread)."""
+    torch.optim.Adam([torch.zeros(1, dtype=torch.float64, requires_grad=True)])
+
+
 def train(cls, local, remote, **options):
     """Fit a ``cls`` (FlowMapping) on one torch thread; ``options`` are ``_train``'s."""
     # The networks are tiny: intra-op threads only add synchronisation, and on a busy
@@ -99,8 +105,10 @@ def _train(
     polish,
     callback,
     initial=None,
+    t0=None,
 ):
-    t0 = time.perf_counter()
+    # t0: when the fit was called; the budget covers its checks and imports too.
+    t0 = time.perf_counter() if t0 is None else t0
     deadline = t0 + max_seconds
     gen = torch.Generator().manual_seed(int(seed))
     D = local.dim

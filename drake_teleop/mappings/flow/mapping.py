@@ -29,6 +29,8 @@ under NumPy, and the tests hold the compiled path to them.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from drake_teleop.mappings import quaternion as quat
@@ -38,7 +40,7 @@ from drake_teleop.mappings.base import (
     MappingFileError,
     register_mapping,
 )
-from drake_teleop.mappings.flow import _kernels
+from drake_teleop.mappings.flow import _budget, _kernels
 from drake_teleop.mappings.flow._checks import (
     check_fit_arguments,
     check_networks,
@@ -346,6 +348,10 @@ class FlowMapping(Mapping):
             orientation_tolerance: ... and the mean full rotation angle error below this (rad).
             max_seconds: give up after this long (``converged=False`` and a warning): a
                 wall-clock safety net, so whether it is hit depends on the machine's load.
+                It covers the whole call (a process's first fit spends ~4 s importing
+                torch and its optimiser) and is kept within 10 % plus one step; spent
+                before training starts, it returns the starting point (the identity flow,
+                or ``initial``).
             max_steps: give up after this many training steps (``converged=False`` and a
                 warning), or ``None`` for no limit. A step is one pass of the Adam loop (one
                 update of whichever networks are still training) or one outer iteration of
@@ -372,6 +378,9 @@ class FlowMapping(Mapping):
             The best mapping found; its ``fit_report`` says whether it converged. Ctrl-C
             (``KeyboardInterrupt``) returns the best mapping so far, not converged.
         """
+        # The budget covers the whole call: the checks, torch's import, the training and
+        # the report (_budget).
+        t0 = time.perf_counter()
         check_fit_arguments(
             local,
             remote,
@@ -391,13 +400,7 @@ class FlowMapping(Mapping):
             initial=initial,
             flow_class=FlowMapping,
         )
-        # Deferred: the training imports torch, which loading or evaluating never needs.
-        from drake_teleop.mappings.flow._train import train
-
-        return train(
-            cls,
-            local,
-            remote,
+        options = dict(
             coupling_layers=coupling_layers,
             hidden_units=hidden_units,
             lambdas=tuple(float(x) for x in lambdas),
@@ -417,6 +420,17 @@ class FlowMapping(Mapping):
             callback=callback,
             initial=initial,
         )
+        # The training imports torch (which loading or evaluating never needs) in a thread
+        # waited for until the deadline; None: the budget ran out first.
+        train = _budget.trainer(
+            t0 + max_seconds,
+            lambda: _budget.starting_point(cls, local, remote, options).forward(
+                local.positions, local.quaternions
+            ),
+        )
+        if train is None:
+            return _budget.out_of_time(cls, local, remote, t0, options)
+        return train(cls, local, remote, **options, t0=t0)
 
 
 #: Version of the training code (``_train``): bump it whenever a change there can
