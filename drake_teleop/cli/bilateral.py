@@ -238,11 +238,18 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _simulate(args, config, mapping, robot_kwargs, out: Path) -> int:
-    import numpy as np
     from pydrake.common.yaml import yaml_dump_typed
 
     manifest = Manifest(out, "bilateral", args)
     manifest.record(config={"bilateral_yaml": yaml_dump_typed(config), "mapping": mapping.kind})
+    # A run that raises leaves its manifest "crashed", not "running".
+    with manifest.on_error():
+        return _run_and_report(args, config, mapping, robot_kwargs, out, manifest)
+
+
+def _run_and_report(args, config, mapping, robot_kwargs, out: Path, manifest) -> int:
+    import numpy as np
+
     meshcat = None
     if args.meshcat:
         from pydrake.geometry import StartMeshcat

@@ -29,7 +29,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _entries_to_clear(cache_dir: Path) -> list[Path]:
-    return sorted(cache_dir.glob(CACHE_GLOB)) + sorted(cache_dir.glob(".flow_*.tmp"))
+    """The files ``clear`` deletes; refuses, before anything is deleted, when something
+    named like an entry is not a file (a folder there is not ours to remove)."""
+    found = sorted(cache_dir.glob(CACHE_GLOB)) + sorted(cache_dir.glob(".flow_*.tmp"))
+    # A symbolic link is an entry too: unlinking removes the link, never its target.
+    odd = [p for p in found if not (p.is_symlink() or p.is_file())]
+    if odd:
+        more = f" (and {len(odd) - 1} more)" if len(odd) > 1 else ""
+        raise InputError(
+            f"{odd[0]}{more} is named like a cache entry but is not a file; move it out of "
+            f"{cache_dir} and clear again (nothing was deleted)"
+        )
+    return found
 
 
 def run(args: argparse.Namespace) -> int:
@@ -50,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     if not files:
         print(f"{cache_dir}: nothing to clear")
         return EXIT_OK
-    size = sum(p.stat().st_size for p in files) / 1024
+    size = sum(p.lstat().st_size for p in files) / 1024
     question = f"delete {len(files)} cache file(s) ({size:.1f} KiB) in {cache_dir}?"
     if not args.yes:
         if not sys.stdin.isatty():
@@ -59,8 +70,14 @@ def run(args: argparse.Namespace) -> int:
         if answer not in ("y", "yes"):
             print("nothing deleted")
             return EXIT_OK
-    for p in files:
-        p.unlink(missing_ok=True)
+    for k, p in enumerate(files):
+        try:
+            p.unlink(missing_ok=True)
+        except OSError as e:  # checked above; permissions can still refuse
+            raise InputError(
+                f"cannot delete {p} ({e.strerror}): {k} of {len(files)} cache file(s) deleted, "
+                "the others kept"
+            ) from None
     others = [p for p in cache_dir.iterdir() if p not in files]
     kept = f"; {len(others)} other file(s) kept" if others else ""
     print(f"deleted {len(files)} cache file(s) from {cache_dir}{kept}")

@@ -12,12 +12,14 @@ the start and end times.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import json
 import os
 import platform
 import subprocess
 import sys
+from collections.abc import Iterator
 from importlib import metadata
 from pathlib import Path
 
@@ -134,11 +136,29 @@ class Manifest:
         self.data["seeds"].update(seeds or {})
         self.write()
 
-    def finish(self, status: str) -> None:
-        """Record the end time and how the run ended (``complete``, ``interrupted``...)."""
+    def finish(self, status: str, error: str | None = None) -> None:
+        """Record the end time and how the run ended (``complete``, ``interrupted``,
+        ``crashed``...), and the error that ended it, if any."""
         self.data["end_time"] = _now()
         self.data["status"] = status
+        if error is not None:
+            self.data["error"] = error
         self.write()
+
+    @contextlib.contextmanager
+    def on_error(self) -> Iterator[Manifest]:
+        """A block after which the manifest never still says ``running``: an exception
+        escaping it marks the run ``crashed`` (the error in ``error``), a
+        ``KeyboardInterrupt`` ``interrupted``; the exception goes on."""
+        try:
+            yield self
+        except BaseException as e:
+            if self.data["status"] == "running":
+                if isinstance(e, KeyboardInterrupt):
+                    self.finish("interrupted")
+                else:
+                    self.finish("crashed", error=f"{type(e).__name__}: {' '.join(str(e).split())}")
+            raise
 
     def write(self) -> Path:
         return write_json_atomic(self.path, self.data)

@@ -280,7 +280,18 @@ def cache_entries(cache_dir: Path | None = None) -> list[dict]:
     cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     out = []
     for p in sorted(cache_dir.glob(CACHE_GLOB)):
-        st = p.stat()
+        st = p.lstat() if p.is_symlink() and not p.exists() else p.stat()
+        if not p.is_file():  # a folder, or a link to nothing, named like an entry
+            kind = "a folder" if p.is_dir() else "a dangling symbolic link"
+            out.append(
+                {
+                    "path": p,
+                    "bytes": st.st_size,
+                    "mtime": st.st_mtime,
+                    "status": f"not a file: {kind}",
+                }
+            )
+            continue
         if p.stem.count("_") != 2:
             m, why = None, "stale: an older cache layout (no versions in its name)"
         else:
