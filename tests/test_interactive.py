@@ -289,9 +289,9 @@ def test_the_operator_reads_the_page_controls_into_its_state():
     assert "hand x (m)" not in meshcat.GetSliderNames()
 
 
-@pytest.mark.parametrize("how", ["duration", "ctrl-c"])
+@pytest.mark.parametrize("how", ["duration", "SIGINT", "SIGTERM"])
 @pytest.mark.slow
-def test_the_session_ends_by_duration_or_ctrl_c_and_writes_its_outputs(tmp_path, how):
+def test_the_session_ends_by_duration_or_a_signal_and_writes_its_outputs(tmp_path, how):
     import signal
 
     out = tmp_path / "out"
@@ -299,37 +299,76 @@ def test_the_session_ends_by_duration_or_ctrl_c_and_writes_its_outputs(tmp_path,
     if how == "duration":
         args += ["--duration", "0.3"]
     proc = subprocess.Popen(
-        _command(*args), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
+        _command(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     try:
-        if how == "ctrl-c":
+        if how != "duration":
             for line in proc.stdout:
                 if line.startswith("simulating"):
                     break
             time.sleep(1.0)
-            proc.send_signal(signal.SIGINT)
-        rc = proc.wait(timeout=300)
+            proc.send_signal(getattr(signal, how))
+            t_signal = time.monotonic()
+        _, stderr = proc.communicate(timeout=300)
+        rc = proc.returncode
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert rc == 0
     summary = json.loads((out / "summary.json").read_text())
-    expected = {"duration": "duration", "ctrl-c": "interrupted (Ctrl-C)"}[how]
-    assert summary["stop_reason"] == expected
     sim_s = summary["duration"]["sim_time_s"]
+    manifest = json.loads((out / "manifest.json").read_text())
     if how == "duration":
+        assert rc == 0
+        assert summary["stop_reason"] == "duration" and summary["complete"] is True
         assert sim_s == pytest.approx(0.3)
+        assert manifest["status"] == "stopped (duration)"
     else:
-        assert 0 < sim_s
+        # Stopped within a second (the outputs' writing included, well under 30 s), exit
+        # status 130, the signal named in its line and in the summary, marked incomplete.
+        assert time.monotonic() - t_signal < 30
+        assert rc == 130, stderr
+        assert f"drake-teleop interactive: {how}: stopping" in stderr
+        assert "Traceback" not in stderr
+        assert summary["stop_reason"] == f"interrupted ({how})"
+        assert summary["complete"] is False
+        assert 0.5 < sim_s < 1.0 + 2.0  # ~1 s of real time ran before the signal
+        assert manifest["status"] == "interrupted"
     logs = np.load(out / "logs" / "interactive_direct.npz")
     # The logs reach the end of the session (10 ms logging period).
     assert logs["remote_ee_pose_t"][-1] == pytest.approx(sim_s, abs=0.011)
     assert (out / "replay_direct.html").stat().st_size > 100_000
-    manifest = json.loads((out / "manifest.json").read_text())
-    assert manifest["status"] == f"stopped ({expected})" and manifest["end_time"]
+    assert manifest["end_time"]
     assert (
         manifest["options"]["method"] == "direct" and "turn_deg" in manifest["config"]["scene_yaml"]
     )
+
+
+@pytest.mark.slow
+def test_sigterm_while_waiting_for_a_page_writes_an_empty_incomplete_session(tmp_path):
+    import signal
+
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        _command("--port", "0", "--method", "direct", "--out", str(out)),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        for line in proc.stdout:
+            if line.startswith("waiting for a browser"):
+                break
+        proc.send_signal(signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stderr
+    assert "drake-teleop interactive: SIGTERM: stopping" in stderr and "Traceback" not in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stop_reason"] == "interrupted (SIGTERM) before a page connected"
+    assert summary["complete"] is False and summary["duration"]["sim_time_s"] == 0.0
+    assert json.loads((out / "manifest.json").read_text())["status"] == "interrupted"
 
 
 def test_a_short_session_in_this_process_writes_its_outputs(tmp_path):

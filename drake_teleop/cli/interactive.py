@@ -4,15 +4,22 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
 from pathlib import Path
 
 from drake_teleop.cli._output import prepare_out_dir
+from drake_teleop.common import interrupt
+from drake_teleop.common.errors import EXIT_INTERRUPTED, EXIT_OK
 from drake_teleop.common.manifest import Manifest
 from drake_teleop.interactive.session import build_session, run_session
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve.scene.config import SceneError
+
+EPILOG = (
+    "exit status: 0 the session ended (Stop button or --duration); 2 bad input (one line "
+    "names the option); 130 ended by Ctrl-C or SIGTERM (its outputs are written, "
+    'summary.json says "complete": false and which signal; a second one exits at once)'
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -96,26 +103,32 @@ def run(args: argparse.Namespace) -> int:
         "building...",
         flush=True,
     )
-    session = build_session(scene, args.method, meshcat, use_cache=not args.no_cache, fps=args.fps)
-    # SIGTERM (e.g. from a process manager) ends the session like Ctrl-C: outputs written.
-    signal.signal(signal.SIGTERM, signal.default_int_handler)
-    how = f"for {args.duration:g} simulated s" if args.duration else "until Stop or Ctrl-C"
-    if not args.no_wait:
-        print(f"waiting for a browser to open {meshcat.web_url()} ...", flush=True)
-    summary = run_session(
-        session,
-        out=out,
-        duration=args.duration,
-        wait_for_page=not args.no_wait,
-        on_start=lambda: print(
-            f"simulating at real time {how} (page: {meshcat.web_url()})", flush=True
-        ),
-    )
-    manifest.finish(f"stopped ({summary['stop_reason']})")
+    # SIGINT and SIGTERM (e.g. from a process manager) set a flag that the NN training and
+    # the session's loop read: the session ends and its outputs are written, marked
+    # incomplete; the handlers stay while they are written (a second signal exits at once).
+    with interrupt.graceful_signals("interactive"):
+        session = build_session(
+            scene, args.method, meshcat, use_cache=not args.no_cache, fps=args.fps
+        )
+        how = f"for {args.duration:g} simulated s" if args.duration else "until Stop or Ctrl-C"
+        if not args.no_wait and not interrupt.requested():
+            print(f"waiting for a browser to open {meshcat.web_url()} ...", flush=True)
+        summary = run_session(
+            session,
+            out=out,
+            duration=args.duration,
+            wait_for_page=not args.no_wait,
+            on_start=lambda: print(
+                f"simulating at real time {how} (page: {meshcat.web_url()})", flush=True
+            ),
+        )
+        stopped = not summary["complete"]
+        manifest.finish("interrupted" if stopped else f"stopped ({summary['stop_reason']})")
     d = summary["duration"]
+    rtf = d["real_time_factor"]
     print(
-        f"stopped ({summary['stop_reason']}) after {d['sim_time_s']:.1f} simulated s "
-        f"({d['real_time_factor']:.2f}x real time)"
+        f"stopped ({summary['stop_reason']}) after {d['sim_time_s']:.1f} simulated s"
+        + (f" ({rtf:.2f}x real time)" if rtf is not None else "")
     )
     print(f"wrote {out / 'summary.json'}, {out / 'logs'}, {out}/replay_{args.method}.html")
-    return 0
+    return EXIT_INTERRUPTED if stopped else EXIT_OK

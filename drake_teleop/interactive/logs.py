@@ -32,6 +32,8 @@ def session_summary(session, logs, reason, t_end, wall, cpu, behind_s) -> dict:
         "method": session.method,
         "scene": dataclasses.asdict(session.scene),
         "stop_reason": reason,
+        # False: a signal (Ctrl-C, SIGTERM) ended the session, not its duration or Stop.
+        "complete": not reason.startswith("interrupted"),
         "duration": {
             "sim_time_s": t_end,
             "wall_time_s": wall,

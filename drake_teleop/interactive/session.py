@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_teleop.common import interrupt
 from drake_teleop.common.io import savez_atomic, write_json_atomic, write_text_atomic
 from drake_teleop.interactive.logs import (
     session_summary,
@@ -220,6 +221,12 @@ def _set_status(meshcat, old: str | None, new: str) -> str:
     return new
 
 
+def _signal_name() -> str:
+    """The signal that stopped the session: the one :mod:`~drake_teleop.common.interrupt`
+    recorded, else SIGINT (Python's own ``KeyboardInterrupt``)."""
+    return interrupt.reason() or "SIGINT"
+
+
 def run_session(
     session: InteractiveSession,
     *,
@@ -231,7 +238,9 @@ def run_session(
 ) -> dict:
     """Simulates ``session`` at real time until Stop, Ctrl-C (or SIGTERM) or ``duration``,
     then writes ``out/summary.json``, ``out/logs/interactive_<method>.npz``,
-    ``out/replay_<method>.html`` and the mapping, ``out/mapping_<method>.npz``.
+    ``out/replay_<method>.html`` and the mapping, ``out/mapping_<method>.npz``. A signal
+    that ended it is in the summary: ``"complete": false``, ``stop_reason``
+    ``"interrupted (SIGTERM)"`` (or SIGINT).
 
     Args:
         session: from :func:`build_session`.
@@ -278,9 +287,11 @@ def run_session(
     reason = "duration"
     try:
         while wait_for_page and mc.GetNumActiveConnections() == 0:
+            if interrupt.requested():
+                raise KeyboardInterrupt
             time.sleep(0.05)
     except KeyboardInterrupt:
-        reason, duration = "interrupted (Ctrl-C) before a page connected", 0.0
+        reason, duration = f"interrupted ({_signal_name()}) before a page connected", 0.0
     if on_start is not None:
         on_start()
     wall0 = time.perf_counter()
@@ -294,6 +305,11 @@ def run_session(
                 break
             if op.GetOutputPort("stop").Eval(op_ctx)[0] > 0.5:
                 reason = "stop button"
+                break
+            # Inside interrupt.graceful_signals a signal only sets the flag: read it at
+            # every chunk (50 ms of real time).
+            if interrupt.requested():
+                reason = f"interrupted ({_signal_name()})"
                 break
             t_next = t + chunk if duration is None else min(t + chunk, duration)
             sim.AdvanceTo(t_next)
@@ -310,7 +326,7 @@ def run_session(
                 bar.set_postfix_str(f"{rate:.2f}x real time")
                 window = (now, t_next)
     except KeyboardInterrupt:
-        reason = "interrupted (Ctrl-C)"
+        reason = f"interrupted ({_signal_name()})"
     bar.close()
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     t_end = ctx.get_time()
