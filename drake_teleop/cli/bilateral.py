@@ -28,6 +28,7 @@ from drake_teleop.common.errors import (
 from drake_teleop.common.io import save_figure_atomic, write_json_atomic
 from drake_teleop.common.manifest import Manifest
 from drake_teleop.common.out_dir import check_out_dir, make_out_dir
+from drake_teleop.hardware.lcm_url import open_lcm
 from drake_teleop.hardware.options import (
     add_interface_arguments,
     interfaces_from_args,
@@ -184,6 +185,13 @@ def _load_inputs(args: argparse.Namespace):
             # The options override the YAML's link settings only when given.
             config.channel, config.feedback = channel, feedback
         config.validate()
+        for side in ("local", "remote"):  # LCM only prints why it cannot open a URL
+            iface = getattr(config, side).interface
+            if iface.is_lcm and side not in config.fake_drivers:
+                try:
+                    open_lcm(iface.lcm_url)
+                except ValueError as e:
+                    raise ValueError(f"{side}.interface.lcm_url (--lcm-url): {e}") from None
     except ValueError as e:
         raise InputError(str(e)) from None
     if args.mapping is None:

@@ -11,6 +11,7 @@ from drake_teleop.cli._options import positive_float
 from drake_teleop.common.config_io import load_typed
 from drake_teleop.common.errors import ConfigError, InputError
 from drake_teleop.hardware.interface_config import FakeDriverConfig
+from drake_teleop.hardware.lcm_url import open_lcm
 from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
 from drake_teleop.teleop.sides import make_fake_driver_diagram
 
@@ -62,13 +63,17 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as e:
         raise InputError(f"--expire-sec: {e}") from None
     duration = math.inf if args.duration is None else args.duration
+    try:  # before anything is built: LCM itself only prints why it cannot open a URL
+        lcm = open_lcm(args.lcm_url)
+    except ValueError as e:
+        raise InputError(f"--lcm-url: {e}") from None
     meshcat = None
     if args.meshcat:
         from pydrake.geometry import StartMeshcat
 
         meshcat = StartMeshcat()
     diagram, arm, _lcm = make_fake_driver_diagram(
-        config, args.side, lcm_url=args.lcm_url, fake=fake, meshcat=meshcat
+        config, args.side, lcm_url=args.lcm_url, fake=fake, meshcat=meshcat, lcm=lcm
     )
     from pydrake.systems.analysis import Simulator
 

@@ -247,11 +247,18 @@ def add_sides(
 
 
 def make_fake_driver_diagram(
-    config: BilateralTeleopConfig, side: str, *, lcm_url: str = "", fake=None, meshcat=None
+    config: BilateralTeleopConfig,
+    side: str,
+    *,
+    lcm_url: str = "",
+    fake=None,
+    meshcat=None,
+    lcm=None,
 ):
     """The standalone fake driver (``drake-teleop fake-panda-driver``): ``side``'s world of
     ``config`` (base, start posture, table, obstacles, valves, channels) simulated behind
-    LCM on ``lcm_url``.
+    LCM on ``lcm_url`` (or on ``lcm``, a ``DrakeLcm`` already open, e.g. by
+    :func:`~drake_teleop.hardware.lcm_url.open_lcm`).
 
     Returns:
         ``(diagram, arm_driver, lcm)``: the diagram, its
@@ -264,7 +271,7 @@ def make_fake_driver_diagram(
     )
     for valve in valves:
         add_valve_friction(builder, plant, valve)
-    lcm = DrakeLcm(lcm_url)
+    lcm = DrakeLcm(lcm_url) if lcm is None else lcm
     lcm_system = builder.AddSystem(LcmInterfaceSystem(lcm))
     cfg = getattr(config, side)
     systems = add_fake_panda_driver(
