@@ -20,10 +20,14 @@ from drake_teleop.tasks.valve.scene.geometry import (
     valve_transforms,
 )
 
-__all__ = ["HAND_SWEEP_RADIUS", "check_scene"]
+__all__ = ["HAND_SWEEP_RADIUS", "MAX_COORDINATE_M", "check_scene"]
 
 #: Half-diagonal of the Panda hand's body (0.06 x 0.2 m) about the tool axis (m).
 HAND_SWEEP_RADIUS = 0.105
+#: The largest coordinate (m) of a pose in a scene. A scene stands within a robot's
+#: reach; a coordinate past this is a typo, and one near 1e308 would swallow the valves'
+#: offsets (0.1 m next to 1e308 is lost), so the checks below would name the wrong thing.
+MAX_COORDINATE_M = 100.0
 
 
 def _check_pose(p: PoseConfig, what: str) -> None:
@@ -31,6 +35,11 @@ def _check_pose(p: PoseConfig, what: str) -> None:
         v = np.asarray(getattr(p, name), dtype=float)
         if v.shape != (3,) or not np.isfinite(v).all():
             raise SceneError(f"{what}.{name} must be 3 finite numbers; got {getattr(p, name)}")
+    if np.abs(p.xyz).max() > MAX_COORDINATE_M:
+        raise SceneError(
+            f"{what}.xyz must lie within {MAX_COORDINATE_M:g} m of the origin in each "
+            f"coordinate; got {p.xyz}"
+        )
 
 
 def check_scene(scene: ValveSceneConfig, robots: dict | None = None) -> None:
