@@ -173,10 +173,21 @@ def load_manifest(path, command: str) -> dict:
     path = Path(path)
     if not path.is_file():
         raise ManifestError(f"no manifest file at {path}")
+
+    def no_duplicates(pairs):  # json keeps the last of a key given twice, silently
+        data = dict(pairs)
+        if len(data) < len(pairs):
+            seen = set()
+            twice = next(k for k, _ in pairs if k in seen or seen.add(k))
+            raise ManifestError(f"{path}: key {twice!r} appears twice in one JSON object")
+        return data
+
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(path.read_text(), object_pairs_hook=no_duplicates)
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise ManifestError(f"{path} is not a readable manifest: {e}") from None
+    except RecursionError:
+        raise ManifestError(f"{path} is not a readable manifest: nested too deeply") from None
     if not isinstance(data, dict) or data.get("format") != MANIFEST_FORMAT:
         raise ManifestError(f"{path} is not a drake_teleop manifest (format {MANIFEST_FORMAT})")
     if data.get("command") != command:
