@@ -1,15 +1,19 @@
 """IterativeMapping specifics: the layer formulas, the fit's bounds and stopping rules."""
 
+import warnings
+
 import numpy as np
 import pytest
 from test_contract import fit_errors, fitted
 
 from drake_teleop.mappings import (
+    DirectMapping,
+    FlowMapping,
     IterativeMapping,
     Poses,
 )
 from drake_teleop.mappings import quaternion as quat
-from drake_teleop.tasks.toy2d.scene import toy_poses
+from drake_teleop.tasks.toy2d.scene import toy_objects, toy_poses
 
 
 def two_layer_mapping():
@@ -187,3 +191,42 @@ def test_fit_kernels_drop_a_cache_older_than_the_helpers_they_compile_in(tmp_pat
     fresh.write_text("x")
     os.utime(fresh, (3000.0, 3000.0))
     assert fit_kern.drop_stale_cache(module, helpers, cache) == [] and fresh.exists()
+
+
+def _circles_sampled_as_the_authors_do(n_s: int) -> tuple[Poses, Poses]:
+    """Each toy object's circumscribed circle at ``linspace(0, 2 pi, n_s)``: a closed curve
+    sampled so repeats its first point up to rounding (sin(2 pi) = -2.4e-16)."""
+    lp, rp, ly, ry = [], [], [], []
+    for obj in toy_objects():
+        theta = np.linspace(0.0, 2.0 * np.pi, n_s)
+        pts = np.abs(obj.outline).max() * np.stack([np.cos(theta), np.sin(theta)], axis=1)
+        for xy, yaw, P, Y in (
+            (obj.local_xy, obj.local_yaw, lp, ly),
+            (obj.remote_xy, obj.remote_yaw, rp, ry),
+        ):
+            c, s = np.cos(yaw), np.sin(yaw)
+            P.append(pts @ np.array([[c, -s], [s, c]]).T + xy)
+            Y.append(np.full(n_s, yaw))
+    return (
+        Poses.from_yaw(np.vstack(lp), np.concatenate(ly)),
+        Poses.from_yaw(np.vstack(rp), np.concatenate(ry)),
+    )
+
+
+@pytest.mark.parametrize("n_s", [1, 10, 100])
+def test_the_toy_scene_sampled_as_the_authors_do_fits_at_every_n_s(n_s):
+    local, remote = _circles_sampled_as_the_authors_do(n_s)
+    p = local.positions.reshape(5, n_s, 2)
+    gaps = np.linalg.norm(p[:, 0] - p[:, -1], axis=1)
+    assert n_s == 1 or 0.0 < gaps.max() < 1e-15  # the repeats are not all exact
+    m = IterativeMapping.fit(local, remote)
+    # Each object's first and last samples are one point; nothing else is merged.
+    expected = [] if n_s == 1 else [[k * n_s, k * n_s + n_s - 1] for k in range(5)]
+    assert m.fit_report.merged_points == expected
+    assert m.fit_report.converged
+    ep, _ = fit_errors(m, local, remote)  # over every input point, the repeats included
+    assert ep.mean() <= 1e-3
+    for fit in (DirectMapping.fit, lambda a, b: FlowMapping.fit(a, b, max_steps=3)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # three flow steps do not converge
+            assert fit(local, remote).fit_report.merged_points == expected

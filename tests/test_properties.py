@@ -240,6 +240,58 @@ def test_direct_fit_recovers_an_exact_rigid_transform(dim, data):
     assert ep.max() <= 1e-9 and eq.max() <= 1e-7
 
 
+# ------------------------------------------------------------ samples as they come
+
+
+@st.composite
+def _with_repeats(draw, dim):
+    """A scene, and the same scene with copies of some of its pose pairs appended, each
+    moved by less than a micrometre on either side (a repeat up to rounding, or a sample
+    taken twice by perception). Returns ``(base, with_copies, picks)``."""
+    local, remote = draw(scenes(dim))
+    n = len(local)
+    picks = draw(st.lists(st.integers(0, n - 1), min_size=1, max_size=4))
+    k = len(picks)
+    tiny = st.one_of(st.just(0.0), _floats(-3e-7, 3e-7), _floats(-1e-15, 1e-15))
+    moves = [draw(arrays(np.float64, (k, dim), elements=tiny)) for _ in range(2)]
+    copies = tuple(
+        Poses(
+            np.vstack([p.positions, p.positions[picks] + d]),
+            np.vstack([p.quaternions, p.quaternions[picks]]),
+        )
+        for p, d in ((local, moves[0]), (remote, moves[1]))
+    )
+    # The scene as the copies' first rows: Poses normalises its quaternions, which may move
+    # their last bits.
+    base = tuple(c.take(np.arange(n)) for c in copies)
+    return base, copies, picks
+
+
+@pytest.mark.parametrize("fit", ["direct", pytest.param("iterative", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("dim", [2, 3])
+@settings(max_examples=20, **SETTINGS)
+@given(data=st.data())
+def test_repeated_samples_fit_as_the_samples_once(fit, dim, data):
+    """Copies closer than a micrometre with targets as close are one point: each copy is
+    reported in the group of its original, and the fit is the fit without the copies."""
+    (local, remote), (local2, remote2), picks = data.draw(_with_repeats(dim), label="scene")
+    fit = {"direct": DirectMapping.fit, "iterative": IterativeMapping.fit}[fit]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # an unconverged fit warns alike with or without
+        m, ref = fit(local2, remote2), fit(local, remote)
+    n = len(local)
+    groups = m.fit_report.merged_points
+    for j, i in enumerate(picks):
+        assert any(i in g and n + j in g for g in groups), (i, n + j, groups)
+    # Less the copies, the groups are the scene's own repeats (equal offsets).
+    own = [[i for i in g if i < n] for g in groups]
+    assert [g for g in own if len(g) > 1] == ref.fit_report.merged_points
+    seed = data.draw(st.integers(0, 2**31 - 1), label="query seed")
+    p, q, _, _ = _queries(local, seed)
+    for a, b in zip(m.forward(p, q), ref.forward(p, q), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
 # ----------------------------------------------------------------------------- flow
 
 #: The flow trains for this many steps only: the contract holds for any weights, trained

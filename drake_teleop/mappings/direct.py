@@ -80,7 +80,8 @@ class DirectMapping(Mapping):
     @classmethod
     def fit(cls, local: Poses, remote: Poses) -> DirectMapping:
         """Least-squares rigid transform of positions (Kabsch), orientation from its rotation."""
-        check_fit_data(local, remote)
+        data = check_fit_data(local, remote)
+        local, remote = data.local, data.remote
         t0 = time.perf_counter()
         a, b = local.positions, remote.positions
         ca, cb = a.mean(0), b.mean(0)
@@ -98,6 +99,7 @@ class DirectMapping(Mapping):
             converged=True,
             max_position_error_m=float(ep.max()),
             max_orientation_error_rad=float(eq.max()),
+            merged_points=data.merged,
         )
         return m
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from drake_teleop.common.errors import InputError
 from drake_teleop.mappings import quaternion as quat
@@ -158,6 +159,16 @@ class Poses:
             np.concatenate([x.orientation_weights for x in parts]),
         )
 
+    def take(self, indices) -> Poses:
+        """The poses at ``indices`` (an index array or a boolean mask), their values as they
+        are: checked once, they are not normalised again."""
+        out = object.__new__(Poses)
+        for name in ("positions", "quaternions", "orientation_weights"):
+            a = getattr(self, name)[indices]
+            a.flags.writeable = False
+            object.__setattr__(out, name, a)
+        return out
+
     @property
     def dim(self) -> int:
         return self.positions.shape[1]
@@ -185,8 +196,45 @@ def weighted_orientation_error(errors: np.ndarray, weights: np.ndarray) -> tuple
     return float(np.dot(w, errors) / total), float(np.max(errors[w > 0]))
 
 
-def check_fit_data(local: Poses, remote: Poses) -> None:
-    """Reject fit data no function can fit, before any training starts."""
+#: Fitted local points closer than this (m) are one point: a closed curve sampled with
+#: ``linspace(0, 2 pi, n)`` repeats its first point up to rounding, and so do points taken
+#: from object geometry or from perception. It is also the narrowest feature a fit is asked
+#: to resolve (the iterative fit's rotation kernels are no narrower than the closest pair).
+MERGE_DISTANCE = 1e-6
+#: Merged points' remote targets agree when their positions are within ``MERGE_DISTANCE``
+#: and their orientation offsets (remote times local conjugate) within this angle (rad).
+MERGE_ANGLE = 1e-6
+
+
+@dataclass(frozen=True)
+class FitData:
+    """Fit data as every fit sees it, after :func:`check_fit_data`.
+
+    Attributes:
+        local, remote: the pose pairs to fit: the inputs themselves when no two local
+            points coincide, else one pair per group of coinciding points (the group's
+            first oriented pair, or its first pair when none constrains the orientation),
+            in input order.
+        merged: the groups of input indices (ascending, two or more each) that became one
+            pair; empty when nothing was merged. The fits report it as
+            ``fit_report.merged_points``.
+    """
+
+    local: Poses
+    remote: Poses
+    merged: list[list[int]]
+
+
+def check_fit_data(local: Poses, remote: Poses) -> FitData:
+    """Reject fit data no function can fit, before any training starts, and merge the
+    local points that coincide (closer than :data:`MERGE_DISTANCE`) and whose remote
+    targets agree: the one input contract of every fit.
+
+    Raises:
+        MappingInputError: not two :class:`Poses` of one dimension and length (at least
+            2), orientation weights that differ between the sides, or two coinciding local
+            points whose remote targets differ (the message names both).
+    """
     for name, poses in (("local", local), ("remote", remote)):
         if not isinstance(poses, Poses):
             raise MappingInputError(f"{name} must be a Poses, got {type(poses).__name__}")
@@ -199,26 +247,64 @@ def check_fit_data(local: Poses, remote: Poses) -> None:
         raise MappingInputError(f"a mapping needs at least 2 pose pairs; got {len(local)}")
     if local.dim != remote.dim:
         raise MappingInputError(f"local poses are {local.dim}D but remote poses are {remote.dim}D")
-    # Identical local points must ask for the same target: position and orientation offset.
-    p = local.positions
-    order = np.lexsort(p.T[::-1])
-    same = np.all(p[order[1:]] == p[order[:-1]], axis=1)
     if not np.array_equal(local.orientation_weights, remote.orientation_weights):
         k = int(np.flatnonzero(local.orientation_weights != remote.orientation_weights)[0])
         raise MappingInputError(
             f"pose {k} has orientation weight {local.orientation_weights[k]:g} on the local "
             f"side but {remote.orientation_weights[k]:g} on the remote side; they must be equal"
         )
+    groups = _coinciding(local.positions)
+    if not groups:
+        return FitData(local, remote, [])
     offsets = quat.multiply(remote.quaternions, quat.conjugate(local.quaternions))
     oriented = local.oriented
-    for k in np.flatnonzero(same):
-        i, j = order[k], order[k + 1]
-        dp = np.linalg.norm(remote.positions[i] - remote.positions[j])
-        # A free orientation asks for nothing, so only two constrained ones can conflict.
-        dq = quat.angle(offsets[i], offsets[j]) if oriented[i] and oriented[j] else 0.0
-        if dp > 1e-12 or dq > 1e-9:
-            raise MappingInputError(
-                f"local poses {i} and {j} have the same position {p[i].tolist()} but different "
-                f"remote targets (position differs by {dp:.3g} m, orientation offset by "
-                f"{dq:.3g} rad); no function can map one point to two"
-            )
+    keep = np.ones(len(local), dtype=bool)
+    for group in groups:
+        # The kept pair carries the group's orientation if any member constrains it.
+        first = next((i for i in group if oriented[i]), group[0])
+        for j in group:
+            if j == first:
+                continue
+            keep[j] = False
+            dp = float(np.linalg.norm(remote.positions[j] - remote.positions[first]))
+            # A free orientation asks for nothing, so only two constrained ones can conflict.
+            both = oriented[j] and oriented[first]
+            dq = float(quat.angle(offsets[j], offsets[first])) if both else 0.0
+            if not (dp <= MERGE_DISTANCE and dq <= MERGE_ANGLE):
+                a, b = sorted((first, j))
+                d = float(np.linalg.norm(local.positions[a] - local.positions[b]))
+                raise MappingInputError(
+                    f"local poses {a} and {b} are {d:.3g} m apart (closer than "
+                    f"{MERGE_DISTANCE:g} m: one point) but have different remote targets "
+                    f"(position differs by {dp:.3g} m, orientation offset by {dq:.3g} rad); "
+                    "no function can map one point to two"
+                )
+    kept = np.flatnonzero(keep)
+    return FitData(local.take(kept), remote.take(kept), [list(map(int, g)) for g in groups])
+
+
+def _coinciding(p: np.ndarray) -> list[list[int]]:
+    """The groups (two or more, ascending, ordered by their first index) of points linked
+    by distances below :data:`MERGE_DISTANCE`."""
+    pairs = cKDTree(p).query_pairs(MERGE_DISTANCE, output_type="ndarray")
+    if len(pairs):
+        d = np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1)
+        pairs = pairs[d < MERGE_DISTANCE]
+    if not len(pairs):
+        return []
+    root = np.arange(len(p))
+
+    def find(i):
+        while root[i] != i:
+            root[i] = root[root[i]]
+            i = root[i]
+        return i
+
+    for i, j in pairs:
+        a, b = find(int(i)), find(int(j))
+        if a != b:
+            root[max(a, b)] = min(a, b)
+    members: dict[int, list[int]] = {}
+    for i in range(len(p)):
+        members.setdefault(find(i), []).append(i)
+    return sorted((g for g in members.values() if len(g) > 1), key=lambda g: g[0])

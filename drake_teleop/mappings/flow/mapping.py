@@ -53,7 +53,7 @@ from drake_teleop.mappings.flow._net import (
     _mlp,
     _skew,
 )
-from drake_teleop.mappings.poses import Poses
+from drake_teleop.mappings.poses import Poses, check_fit_data
 
 
 @register_mapping
@@ -381,6 +381,8 @@ class FlowMapping(Mapping):
         # The budget covers the whole call: the checks, torch's import, the training and
         # the report (_budget).
         t0 = time.perf_counter()
+        data = check_fit_data(local, remote)
+        local, remote = data.local, data.remote
         check_fit_arguments(
             local,
             remote,
@@ -429,8 +431,11 @@ class FlowMapping(Mapping):
             ),
         )
         if train is None:
-            return _budget.out_of_time(cls, local, remote, t0, options)
-        return train(cls, local, remote, **options, t0=t0)
+            mapping = _budget.out_of_time(cls, local, remote, t0, options)
+        else:
+            mapping = train(cls, local, remote, **options, t0=t0)
+        mapping.fit_report.merged_points = data.merged
+        return mapping
 
 
 #: Version of the training code (``_train``): bump it whenever a change there can

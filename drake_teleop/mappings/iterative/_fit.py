@@ -10,13 +10,13 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from drake_teleop.mappings.iterative import _fit_kernels as fit_kern
 from drake_teleop.mappings.iterative import _kernels as kern
 from drake_teleop.mappings.poses import (
     MappingInputError,
     Poses,
-    check_fit_data,
 )
 
 #: Default cap on the number of layers (one translation and/or one rotation each).
@@ -28,10 +28,6 @@ DEFAULT_PATIENCE = 1000
 # L the diagonal of the fitted local points' bounding box, d their smallest non-zero distance.
 RHO2_LO_FACTOR = 1e-2
 RHO2_HI_FACTOR = 3.0
-#: Closest two distinct local points may stand: d bounds the narrowest rotation kernel, so
-#: closer points (or a distance that underflows to 0) would allow kernels far narrower than
-#: any workspace feature, with angular velocities of order 1/d.
-MIN_POINT_DISTANCE = 1e-6
 
 
 def _check_param(name: str, value, lo: float, hi: float, *, lo_open=True, hi_open=False):
@@ -55,23 +51,14 @@ def _check_count(name: str, value) -> int:
 
 
 def _rho2_interval(p: np.ndarray) -> tuple[float, float]:
-    from scipy.spatial import cKDTree
-
-    # check_fit_data admits repeated points only with equal targets; they add no distance.
-    u, first = np.unique(p, axis=0, return_index=True)
+    # check_fit_data merged the points closer than MERGE_DISTANCE, so d >= MERGE_DISTANCE
+    # bounds the narrowest rotation kernel: no kernel far narrower than any workspace
+    # feature, with angular velocities of order 1/d.
+    u = np.unique(p, axis=0)
     if len(u) < 2:
         return RHO2_LO_FACTOR, RHO2_HI_FACTOR  # one distinct point: any width fits it
-    dist, nearest = cKDTree(u).query(u, k=2)
-    k = int(np.argmin(dist[:, 1]))
-    d_min = float(dist[k, 1])
-    if not d_min >= MIN_POINT_DISTANCE:
-        # At a distance that underflows to 0 the tree may list k itself second.
-        other = nearest[k, 1] if nearest[k, 1] != k else nearest[k, 0]
-        i, j = sorted((int(first[k]), int(first[other])))
-        raise MappingInputError(
-            f"local poses {i} and {j} are {d_min:.3g} m apart: distinct fitted points must "
-            f"be at least {MIN_POINT_DISTANCE:g} m apart (or equal, with equal targets)"
-        )
+    dist, _ = cKDTree(u).query(u, k=2)
+    d_min = float(dist[:, 1].min())
     # The bounding-box diagonal bounds the diameter within a factor sqrt(D), in O(N).
     diameter = float(np.linalg.norm(u.max(0) - u.min(0)))
     return RHO2_LO_FACTOR / diameter, RHO2_HI_FACTOR / d_min
@@ -110,9 +97,10 @@ def fit_layers(
     progress,
     patience,
 ) -> FitLayers:
-    """Check the settings (one-line :class:`MappingInputError`), then run Algorithm 1 and
-    return the layer table cut back to the best layer count where it did not converge."""
-    check_fit_data(local, remote)
+    """Check the settings (one-line :class:`MappingInputError`), then run Algorithm 1 on
+    ``local`` and ``remote`` (as :func:`~drake_teleop.mappings.poses.check_fit_data`
+    returned them) and return the layer table cut back to the best layer count where it
+    did not converge."""
     mu = _check_param("mu", mu, 0.0, 1.0, hi_open=True)
     beta1 = _check_param("beta_position", beta_position, 0.0, 1.0)
     beta2 = _check_param("beta_orientation", beta_orientation, 0.0, 1.0)

@@ -23,6 +23,7 @@ from drake_teleop.mappings.iterative._fit import (
 from drake_teleop.mappings.poses import (
     MappingInputError,
     Poses,
+    check_fit_data,
     weighted_orientation_error,
 )
 
@@ -201,13 +202,16 @@ class IterativeMapping(Mapping):
             ``fit_report.iterations`` the number of layers tried.
 
         Raises:
-            MappingInputError: bad settings or fit data (see ``check_fit_data``), or two
-                distinct local points closer than ``MIN_POINT_DISTANCE`` (1 um).
+            MappingInputError: bad settings or fit data (see ``check_fit_data``: local
+                points closer than ``MERGE_DISTANCE`` (1 um) are one point, refused only
+                when their remote targets differ).
 
         Warns:
             UserWarning: the fit stopped before reaching both tolerances
                 (``converged=False``); the message gives the errors achieved.
         """
+        data = check_fit_data(local, remote)
+        local, remote = data.local, data.remote
         fit = fit_layers(
             local,
             remote,
@@ -249,6 +253,7 @@ class IterativeMapping(Mapping):
             iterations=fit.tried,
             max_position_error_m=float(ep.max()),
             max_orientation_error_rad=eq_max,
+            merged_points=data.merged,
             extra={
                 "translations": int(np.count_nonzero(rho1)),
                 "rotations": int(np.count_nonzero(rho2)),
