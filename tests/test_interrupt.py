@@ -188,3 +188,35 @@ def test_valve_ctrl_c_during_nn_training_caches_nothing(tmp_path):
     assert "not cached" in stderr
     assert not cache.exists() or not list(cache.glob("flow_*.npz"))
     assert not list(out.rglob("*.tmp"))
+
+
+def _rows(path: Path) -> int:
+    return max(0, len(path.read_text().splitlines()) - 1) if path.exists() else 0
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_sweep_signal_keeps_the_rows_and_writes_an_incomplete_aggregate(tmp_path, sig):
+    spec = tmp_path / "three.yaml"
+    spec.write_text("name: three\nscene: default\nmethods: [direct]\ntrials: 3\nvalves: 1\n")
+    out = tmp_path / "out"
+    args = ["sweep", str(spec), "--out", str(out), "--workers", "1", "--no-progress"]
+    proc = _start(args, tmp_path)
+    _wait_for(proc, out / "results.csv", timeout=400)  # the first trial's row
+    time.sleep(2.0)  # the worker is inside the second trial
+    rc, stdout, stderr, took = _interrupt(proc, sig=sig)
+    assert rc == 130, stderr
+    assert f"drake-teleop sweep: {sig.name}: stopping" in stderr
+    assert f"interrupted by {sig.name}" in stderr and "Traceback" not in stderr
+    assert took < 30  # the cluster's shutdown included
+    status = json.loads((out / "status.json").read_text())
+    rows = _rows(out / "results.csv")
+    assert status == {
+        "complete": False,
+        "stop_reason": f"interrupted ({sig.name})",
+        "trials": 3,
+        "rows": rows,
+    }
+    assert 1 <= rows < 3
+    assert "**Incomplete**: interrupted by" in (out / "aggregate.md").read_text()
+    assert json.loads((out / "aggregate.json").read_text())[0]["ok"] == rows
+    assert not list(out.glob("*.tmp")) and not list(out.glob(".*.tmp"))

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from drake_teleop.cli._options import positive_int
-from drake_teleop.common.errors import InputError
+from drake_teleop.common import interrupt
+from drake_teleop.common.errors import EXIT_INTERRUPTED, InputError
 from drake_teleop.common.out_dir import check_out_dir
 from drake_teleop.sweep.sweep import run_sweep
 from drake_teleop.sweep.sweep_config import load_sweep_spec
@@ -17,7 +19,9 @@ EPILOG = (
     "Rerunning with the same --out resumes: finished trials are not run again. "
     "exit status: 0 every trial ran; 2 bad input (one line names the spec key or option; no "
     "trial ran); 3 the results hold failed trials (each recorded with its error; "
-    "--retry-failed reruns them)"
+    "--retry-failed reruns them); 130 stopped by Ctrl-C or SIGTERM (the rows so far are kept, "
+    'the aggregate covers them, status.json says "complete": false; the same command '
+    "resumes)"
 )
 
 
@@ -64,15 +68,18 @@ def run(args: argparse.Namespace) -> int:
     if args.cache_dir is not None:  # made by the workers: a bad one would fail every trial
         check_out_dir(args.cache_dir, option="--cache-dir")
     try:
-        stats = run_sweep(
-            spec,
-            out,
-            workers=args.workers,
-            address=args.address,
-            cache_dir=args.cache_dir,
-            retry_failed=args.retry_failed,
-            progress=not args.no_progress,
-        )
+        # A signal stops the sweep at its next poll (0.1 s): the rows so far stay, the
+        # aggregate is written from them and marked incomplete.
+        with interrupt.graceful_signals("sweep"):
+            stats = run_sweep(
+                spec,
+                out,
+                workers=args.workers,
+                address=args.address,
+                cache_dir=args.cache_dir,
+                retry_failed=args.retry_failed,
+                progress=not args.no_progress,
+            )
     except OSError as e:
         if args.address:
             raise InputError(f"cannot reach the Dask scheduler at {args.address}: {e}") from None
@@ -85,4 +92,11 @@ def run(args: argparse.Namespace) -> int:
         f"overhead {stats['overhead_per_trial_s']:.3f} s per trial"
     )
     print(f"wrote {out / 'results.parquet'}, {out / 'results.csv'}, {out / 'aggregate.md'}")
+    if stats["stopped"]:
+        print(
+            f"sweep {spec.name}: interrupted by {stats['stopped']}, incomplete "
+            f"({out / 'status.json'}); the same command resumes",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
     return 3 if stats["failed_total"] else 0

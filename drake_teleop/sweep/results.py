@@ -182,9 +182,30 @@ def _fmt(stat) -> str:
     return "-"
 
 
-def write_aggregate(out: Path, spec: SweepSpec, results: Results) -> list[Path]:
-    """``aggregate.md``, ``aggregate.json`` and one PNG per grid axis with several values."""
+def write_aggregate(
+    out: Path,
+    spec: SweepSpec,
+    results: Results,
+    *,
+    stopped: str | None = None,
+    planned: int | None = None,
+) -> list[Path]:
+    """``aggregate.md``, ``aggregate.json``, ``status.json`` and one PNG per grid axis with
+    several values.
+
+    Args:
+        stopped: the signal that stopped the sweep (``"SIGTERM"``), or ``None``: the
+            aggregate covers the rows that exist and says it is incomplete.
+        planned: the sweep's trial count (default: the rows').
+    """
     rows = aggregate(out, spec, results)
+    planned = len(results.rows) if planned is None else planned
+    status = {
+        "complete": stopped is None and len(results.rows) >= planned,
+        "stop_reason": None if stopped is None else f"interrupted ({stopped})",
+        "trials": planned,
+        "rows": len(results.rows),
+    }
     axes = list(spec.grid)
     head = ["scene", "method", *axes, "ok", "failed", *(label for _, label in AGGREGATE_METRICS)]
     lines = [
@@ -193,6 +214,15 @@ def write_aggregate(out: Path, spec: SweepSpec, results: Results) -> list[Path]:
         f"{spec.trials} trial(s) per method and grid point, seed {spec.seed}, "
         f"valves {spec.valves or 'all'}.",
         "",
+        *(
+            [
+                f"**Incomplete**: interrupted by {stopped} with {len(results.rows)} of "
+                f"{planned} trials done; the same command resumes.",
+                "",
+            ]
+            if stopped
+            else []
+        ),
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
     ]
@@ -212,6 +242,7 @@ def write_aggregate(out: Path, spec: SweepSpec, results: Results) -> list[Path]:
     for name, text in (
         ("aggregate.md", "\n".join(lines) + "\n"),
         ("aggregate.json", json.dumps(rows, indent=2, default=str)),
+        ("status.json", json.dumps(status, indent=2)),
     ):
         tmp = out / f".{name}.tmp"
         tmp.write_text(text)

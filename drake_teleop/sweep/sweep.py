@@ -24,6 +24,7 @@ import time
 import traceback
 from pathlib import Path
 
+from drake_teleop.common import interrupt
 from drake_teleop.sweep.results import (
     Results,
     check_folder,
@@ -235,9 +236,15 @@ def run_sweep(
     A trial whose row exists (``ok`` or ``failed``) is not run again, unless it failed
     and ``retry_failed`` is set (its row is then replaced).
 
+    A stop request (:mod:`drake_teleop.common.interrupt`: SIGINT or SIGTERM inside
+    ``graceful_signals``) is read every 0.1 s: the trials not finished are cancelled (the
+    cluster's workers stop), the aggregate is written from the rows that exist and marked
+    incomplete (``status.json``, ``aggregate.md``); the same command resumes.
+
     Returns:
         ``{"trials", "ran", "skipped", "failed", "failed_total", "wall_s", "startup_s",
-        "task_wall_s", "overhead_per_trial_s", "workers"}`` (``failed`` of this run,
+        "task_wall_s", "overhead_per_trial_s", "workers", "stopped"}`` (``stopped``: the
+        signal's name, or ``None``; ``failed`` of this run,
         ``failed_total`` in the results): ``startup_s`` is the cluster's start and the
         workers' imports; the engine overhead per trial is, per trial after a worker's
         first, the gap between the end of that worker's previous trial and the start of
@@ -271,6 +278,8 @@ def run_sweep(
             fits = {}
             futures = []
             for task in todo:
+                if interrupt.requested():
+                    break
                 key = _fit_key(task)
                 dep = None
                 if key is not None and task["config"].output.use_cache:
@@ -285,17 +294,26 @@ def run_sweep(
             bar = tqdm(
                 total=len(todo), desc=f"sweep {spec.name}", unit="trial", disable=not progress
             )
-            for future in as_completed(futures):
-                row = future.result()
-                received[row["trial_id"]] = time.time()
-                ran.append(row)
-                results.add(row)
-                task_wall += row["wall_s"]
-                stats["ran"] += 1
-                stats["failed"] += row["status"] != "ok"
-                bar.set_postfix_str(f"done {stats['ran']}, failed {stats['failed']}")
-                bar.update(1)
+            # Polled rather than iterated, so that a stop request is read while every
+            # worker is inside a trial (one takes about a minute).
+            pending = as_completed(futures)
+            while not pending.is_empty() and not interrupt.requested():
+                batch = pending.next_batch(block=False)
+                if not batch:
+                    time.sleep(0.1)
+                for future in batch:
+                    row = future.result()
+                    received[row["trial_id"]] = time.time()
+                    ran.append(row)
+                    results.add(row)
+                    task_wall += row["wall_s"]
+                    stats["ran"] += 1
+                    stats["failed"] += row["status"] != "ok"
+                    bar.set_postfix_str(f"done {stats['ran']}, failed {stats['failed']}")
+                    bar.update(1)
             bar.close()
+            if interrupt.requested():
+                client.cancel(futures + list(fits.values()))
         finally:
             client.close()
             if cluster is not None:
@@ -304,6 +322,7 @@ def run_sweep(
         n_workers, startup, ran, received = 0, 0.0, [], {}
     wall = time.perf_counter() - t0
     stats.update(
+        stopped=interrupt.reason(),
         wall_s=wall,
         startup_s=startup,
         task_wall_s=task_wall,
@@ -311,7 +330,7 @@ def run_sweep(
         overhead_per_trial_s=_overhead(ran, received),
     )
     stats["failed_total"] = sum(r.get("status") != "ok" for r in results.rows)
-    write_aggregate(out, spec, results)
+    write_aggregate(out, spec, results, stopped=stats["stopped"], planned=len(tasks))
     return stats
 
 
