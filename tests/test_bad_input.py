@@ -2,10 +2,12 @@
 
 One table per command. Each row runs the CLI in-process (``drake_teleop.cli.main``) and
 checks the exit status, that stderr is one line holding the expected fragment (and no
-traceback), and that no output folder was made (the check came before any long work).
+traceback), that no output folder was made (the check came before any long work) and,
+where the row's folder holds files of the user's, that none of them changed.
 """
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -30,6 +32,27 @@ def _check(capsys, argv, fragment, never=None):
     if never is not None:
         assert not never.exists(), f"{never} was created"
     return lines[0]
+
+
+def _snapshot(d):
+    """Every entry under ``d``: a file's bytes, a link's target, a folder's mark."""
+    out = {}
+    for root, dirs, names in os.walk(d):
+        for name in dirs + names:
+            p = os.path.join(root, name)
+            if os.path.islink(p):
+                out[p] = ("link", os.readlink(p))
+            elif os.path.isdir(p):
+                out[p] = ("folder",)
+            else:
+                with open(p, "rb") as f:
+                    out[p] = ("file", f.read())
+    return out
+
+
+def _unusable_paths(d):
+    """Places an output folder cannot be: under a file, a dangling link, under one."""
+    os.symlink(d / "nowhere" / "x", d / "dangling")
 
 
 def _rewrite_meta(src, dst, change):
@@ -61,6 +84,9 @@ def _robot_files(d):
     for name, (old, new) in edits.items():
         assert old in text, old
         (d / name).write_text(text.replace(old, new, 1))
+    (d / "robot_dup.yaml").write_text("gripper: none\n" + text)
+    assert "\ngripper: panda_hand" in text
+    (d / "robot_tab.yaml").write_text(text + "workspace:\n\tx: [0.3, 0.7]\n")
 
 
 #: Rows for --local-robot / --remote-robot, the same in bilateral and valve.
@@ -72,6 +98,11 @@ ROBOT_ROWS = [
     (["--local-robot", "{d}/robot_frame.yaml"], "flange_frame 'no_such_frame' is not a frame"),
     (["--remote-robot", "{d}/robot_limits.yaml"], "is outside panda_joint1's limits"),
     (["--remote-robot", "{d}/robot_url.yaml"], "model_url must be a package:// or file:// URL"),
+    (
+        ["--local-robot", "{d}/robot_dup.yaml"],
+        "key 'gripper' appears twice in one mapping (lines 1",
+    ),
+    (["--remote-robot", "{d}/robot_tab.yaml"], "robot_tab.yaml is not a valid robot config: line"),
 ]
 
 
@@ -109,10 +140,31 @@ def files(tmp_path):
         "negative_operator.yaml": "operator:\n  stiffness: -5.0\n",
         "negative_gain.yaml": "remote:\n  gains:\n    kp: -100.0\n",
         "negative_friction.yaml": "remote:\n  valves:\n    - params: {friction_torque: -1.0}\n",
+        "dup_key.yaml": "time_step: 0.001\nlog_period: 0.01\ntime_step: 0.002\n",
+        "dup_nested.yaml": "remote:\n  joint_damping: 1.0\n  joint_damping: 0.5\n",
+        "dup_flow.yaml": "channel: {delay_s: 0.01, delay_s: 0.02}\n",
+        "dup_in_list.yaml": "remote:\n  obstacles:\n    - size: [0.1, 0.1, 0.1]\n"
+        "      size: [0.2, 0.2, 0.2]\n",
+        "tab.yaml": "local:\n\tgain_scale: 0.1\n",
+        "empty.yaml": "",
+        "nul.yaml": "time_step: 0.001\x00\n",
+        "jelly.yaml": "contact_model: jelly\n",
+        "soft.yaml": "discrete_contact_approximation: soft\n",
+        "negative_damping.yaml": "remote:\n  joint_damping: -1.0\n",
+        "negative_nullspace.yaml": "local:\n  nullspace_stiffness: -2.0\n",
+        "negative_gripper.yaml": "local:\n  gripper:\n    kd: -5.0\n",
+        "no_force_limit.yaml": "remote:\n  gripper:\n    force_limit: 0.0\n",
+        "huge_gain.yaml": "remote:\n  gains:\n    kp: 1e309\n",
+        "negative_fake_damping.yaml": "fake_driver:\n  damping: [1, 1, 1, -1, 1, 1, 1]\n",
+        "short_base.yaml": "local:\n  base:\n    xyz: [0.0, 0.0]\n",
+        "short_obstacle_pose.yaml": "remote:\n  obstacles:\n    - size: [0.1, 0.1, 0.1]\n"
+        "      pose: {xyz: [0.5, 0.0]}\n",
     }
     for name, text in yamls.items():
         (tmp_path / name).write_text(text)
+    (tmp_path / "latin1.yaml").write_bytes(b"time_step: 0.001 # \xe9\n")
     (tmp_path / "a_file").write_text("x")
+    _unusable_paths(tmp_path)
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "summary.json").write_text("{}")
     _robot_files(tmp_path)
@@ -159,6 +211,51 @@ BILATERAL = [
     (["--remote", "lcm", "--fake-driver", "--lcm-url", "memq://"], "--lcm-url is for a driver"),
     (["--config", "{d}/usb.yaml"], "local.interface.kind must be one of"),
     (["--config", "{d}/no_timeout.yaml"], "remote.interface.status_timeout must be a positive"),
+    (
+        ["--config", "{d}/dup_key.yaml"],
+        "key 'time_step' appears twice in one mapping (lines 1 and 3)",
+    ),
+    (
+        ["--config", "{d}/dup_nested.yaml"],
+        "key 'remote.joint_damping' appears twice in one mapping (lines 2 and 3)",
+    ),
+    (["--config", "{d}/dup_flow.yaml"], "key 'channel.delay_s' appears twice in one mapping"),
+    (["--config", "{d}/dup_in_list.yaml"], "key 'remote.obstacles[0].size' appears twice"),
+    (
+        ["--config", "{d}/tab.yaml"],
+        "tab.yaml is not a valid bilateral config: line 2, column 1: a tab",
+    ),
+    (["--config", "{d}/empty.yaml"], "empty.yaml is not a valid bilateral config: it is empty"),
+    (["--config", "{d}/nul.yaml"], "line 1: character U+0000 is not allowed in YAML"),
+    (["--config", "{d}/latin1.yaml"], "latin1.yaml is not a valid bilateral config: not UTF-8"),
+    (["--config", "{d}/jelly.yaml"], "contact_model must be one of ['point', 'hydroelastic', "),
+    (["--config", "{d}/soft.yaml"], "discrete_contact_approximation must be one of ['sap', "),
+    (
+        ["--config", "{d}/negative_damping.yaml"],
+        "remote.joint_damping must be a finite number >= 0",
+    ),
+    (["--config", "{d}/negative_nullspace.yaml"], "local.nullspace_stiffness must be a finite"),
+    (["--config", "{d}/negative_gripper.yaml"], "local.gripper.kd must be a finite number >= 0"),
+    (["--config", "{d}/no_force_limit.yaml"], "remote.gripper.force_limit must be > 0 N, got 0.0"),
+    (["--config", "{d}/huge_gain.yaml"], "field remote.gains.kp is not a finite number"),
+    (
+        ["--config", "{d}/negative_fake_damping.yaml"],
+        "fake_driver.damping must be 7 finite numbers",
+    ),
+    (["--config", "{d}/short_base.yaml"], "local.base: a pose needs 3 finite xyz"),
+    (["--config", "{d}/short_obstacle_pose.yaml"], "remote.obstacles[0].pose: a pose needs 3"),
+    (["--out", "/proc/self/x"], "--out /proc/self/x: cannot create a folder in /proc/self"),
+    (["--out", "{d}/a_file/sub"], "--out {d}/a_file/sub is under {d}/a_file, which is a file"),
+    (["--out", "{d}/dangling"], "--out {d}/dangling is a symbolic link to {d}/nowhere/x, which"),
+    (
+        ["--out", "{d}/dangling/sub"],
+        "--out {d}/dangling/sub is under {d}/dangling, a symbolic link",
+    ),
+    (
+        ["--remote", "lcm", "--lcm-url", "bogus://"],
+        "remote.interface.lcm_url (--lcm-url): LCM cannot",
+    ),
+    (["--local", "lcm", "--lcm-url", "udpm://999.1.1.1:1"], "Bad multicast IP address"),
     *ROBOT_ROWS,
 ]
 
@@ -167,7 +264,9 @@ BILATERAL = [
 def test_bilateral_bad_input(files, capsys, args, fragment):
     args = [a.format(d=files) for a in args]
     out = [] if "--out" in args else ["--out", str(files / "never")]
+    before = _snapshot(files)
     _check(capsys, ["bilateral", *args, *out], fragment.format(d=files), files / "never")
+    assert _snapshot(files) == before
 
 
 @pytest.fixture
@@ -187,6 +286,14 @@ def scenes(tmp_path):
         ),
         "syntax.yaml": "name: [x\n",
         "negative_handle.yaml": text.replace("handle_length: 0.12", "handle_length: -0.12"),
+        "dup_key.yaml": "turn_deg: 45.0\n" + text,
+        "tab.yaml": "name: tabbed\nlocal:\n\tblock_size: [0.28, 0.4, 0.28]\n",
+        "far_block.yaml": text.replace("block:\n    xyz: [0.59,", "block:\n    xyz: [1e308,"),
+        "far_base.yaml": text.replace(
+            "remote:\n  base:\n    xyz: [0.0, 0.0,", "remote:\n  base:\n    xyz: [0.0, -500.0,"
+        ),
+        "dup_exp.yaml": "trials: 1\nseed: 3\ntrials: 2\n",
+        "tab_exp.yaml": "run:\n\treference_rate_hz: 100.0\n",
     }
     assert all(v != text for v in out.values())
     # An infinity deep inside: the second local valve's y.
@@ -201,6 +308,15 @@ def scenes(tmp_path):
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "mine.txt").write_text("keep")
     _robot_files(tmp_path)
+    _unusable_paths(tmp_path)
+    manifest = {"format": "drake_teleop.common.manifest/1", "command": "valve", "options": {}}
+    (tmp_path / "dup.json").write_text(json.dumps(manifest)[:-1] + ', "command": "toy2d"}')
+    for name, scene_yaml in (
+        ("scene_syntax.json", "name: [x\n"),
+        ("scene_dup.json", text + "turn_deg: 1.0\n"),
+    ):
+        config = {"experiment_yaml": "{}\n", "scene_yaml": scene_yaml, "trials": [{"seed": 1}]}
+        (tmp_path / name).write_text(json.dumps({**manifest, "config": config}))
     (tmp_path / "notjson.json").write_text("{not json")
     (tmp_path / "toy.json").write_text(
         json.dumps(
@@ -273,6 +389,27 @@ VALVE = [
     (["--remote", "lcm"], "valve on a robot over LCM needs --fake-driver"),
     (["--fake-driver"], "interfaces.fake_driver: needs a side over LCM"),
     (["--remote", "lcm", "--fake-driver", "--lcm-url", "memq://"], "lcm_url is for a driver"),
+    (["--scene", "{d}/dup_key.yaml"], "key 'turn_deg' appears twice in one mapping (lines 1 and"),
+    (["--scene", "{d}/tab.yaml"], "tab.yaml is not a valid valve scene: line 3, column 1: a tab"),
+    (["--scene", "{d}/far_block.yaml"], "local.block.xyz must lie within 100 m of the origin"),
+    (["--scene", "{d}/far_base.yaml"], "remote.base.xyz must lie within 100 m of the origin"),
+    (["--config", "{d}/dup_exp.yaml"], "key 'trials' appears twice in one mapping (lines 1 and 3)"),
+    (["--config", "{d}/tab_exp.yaml"], "valve experiment config: line 2, column 1: a tab"),
+    (["--config", "{d}/missing.yaml"], "no valve experiment config file at {d}/missing.yaml"),
+    (["--from-manifest", "{d}/dup.json"], "key 'command' appears twice in one JSON object"),
+    (
+        ["--from-manifest", "{d}/scene_syntax.json"],
+        "config.scene_yaml is not a valid valve scene: line",
+    ),
+    (["--from-manifest", "{d}/scene_dup.json"], "config.scene_yaml: key 'turn_deg' appears twice"),
+    (["--out", "/proc/self/x"], "--out /proc/self/x: cannot create a folder in /proc/self"),
+    (["--out", "{d}/a_file/sub"], "--out {d}/a_file/sub is under {d}/a_file, which is a file"),
+    (["--out", "{d}/dangling"], "--out {d}/dangling is a symbolic link to {d}/nowhere/x, which"),
+    (
+        ["--out", "{d}/dangling/sub"],
+        "--out {d}/dangling/sub is under {d}/dangling, a symbolic link",
+    ),
+    (["--out", "{d}/full/mine.txt"], "--out {d}/full/mine.txt exists and is not a folder"),
     *ROBOT_ROWS,
 ]
 
@@ -281,9 +418,22 @@ VALVE = [
 def test_valve_bad_input(scenes, capsys, args, fragment):
     args = [a.format(d=scenes) for a in args]
     out = [] if "--out" in args else ["--out", str(scenes / "never")]
+    before = _snapshot(scenes)
     _check(capsys, ["valve", *args, *out], fragment.format(d=scenes), scenes / "never")
     assert (scenes / "full" / "mine.txt").read_text() == "keep"
+    assert _snapshot(scenes) == before
 
+
+#: Output folders that cannot be made, for every command that writes one.
+UNUSABLE_OUT = [
+    (["--out", "/proc/self/x"], "--out /proc/self/x: cannot create a folder in /proc/self"),
+    (["--out", "{d}/a_file/sub"], "--out {d}/a_file/sub is under {d}/a_file, which is a file"),
+    (["--out", "{d}/dangling"], "--out {d}/dangling is a symbolic link to {d}/nowhere/x, which"),
+    (
+        ["--out", "{d}/dangling/sub"],
+        "--out {d}/dangling/sub is under {d}/dangling, a symbolic link",
+    ),
+]
 
 TOY2D = [
     (["--ns", "0"], "argument --ns: must be >= 1, got 0"),
@@ -298,6 +448,7 @@ TOY2D = [
     (["--methods", "spline"], "argument --methods: invalid choice: 'spline'"),
     (["--out", "{d}/a_file"], "--out {d}/a_file exists and is not a folder"),
     (["--out", "{d}/full"], "--out {d}/full exists and is not empty"),
+    *UNUSABLE_OUT,
 ]
 
 
@@ -305,7 +456,25 @@ TOY2D = [
 def test_toy2d_bad_input(files, capsys, args, fragment):
     args = [a.format(d=files) for a in args]
     out = [] if "--out" in args else ["--out", str(files / "never")]
+    before = _snapshot(files)
     _check(capsys, ["toy2d", *args, *out], fragment.format(d=files), files / "never")
+    assert _snapshot(files) == before
+
+
+#: Output folders no command can use; each command that writes gets these rows.
+RELIABILITY = [
+    (["--out", "{d}/a_file"], "--out {d}/a_file exists and is not a folder"),
+    (["--out", "{d}/full"], "--out {d}/full exists and is not empty"),
+    *UNUSABLE_OUT,
+]
+
+
+@pytest.mark.parametrize("args, fragment", RELIABILITY, ids=[" ".join(a) for a, _ in RELIABILITY])
+def test_reliability_bad_input(files, capsys, args, fragment):
+    args = [a.format(d=files) for a in args]
+    before = _snapshot(files)
+    _check(capsys, ["reliability", "--quick", *args], fragment.format(d=files))
+    assert _snapshot(files) == before
 
 
 BENCH = [
@@ -331,12 +500,39 @@ FAKE_DRIVER = [
     (["--config", "{d}/nan.yaml"], "field log_period is not a finite number"),
     (["--config", "{d}/negative_box.yaml"], "needs 3 positive sizes"),
     (["--config", "{d}/usb.yaml"], "local.interface.kind must be one of"),
+    (
+        ["--config", "{d}/dup_key.yaml"],
+        "key 'time_step' appears twice in one mapping (lines 1 and 3)",
+    ),
+    (
+        ["--config", "{d}/tab.yaml"],
+        "tab.yaml is not a valid bilateral config: line 2, column 1: a tab",
+    ),
+    (["--config", "{d}/jelly.yaml"], "contact_model must be one of ['point', 'hydroelastic', "),
+    (["--config", "{d}/soft.yaml"], "discrete_contact_approximation must be one of ['sap', "),
+    (
+        ["--config", "{d}/negative_damping.yaml"],
+        "remote.joint_damping must be a finite number >= 0",
+    ),
+    (
+        ["--config", "{d}/negative_fake_damping.yaml"],
+        "fake_driver.damping must be 7 finite numbers",
+    ),
+    (["--config", "{d}/huge_gain.yaml"], "field remote.gains.kp is not a finite number"),
+    (["--lcm-url", "bogus://"], "--lcm-url: LCM cannot open 'bogus://': Error: LCM provider"),
+    (["--lcm-url", "udpm://999.1.1.1:1"], "Bad multicast IP address"),
+    (["--lcm-url", "nonsense"], "--lcm-url: LCM cannot open 'nonsense'"),
+    (["--lcm-url", "file://{d}/nowhere/log?mode=r"], "Failed to open {d}/nowhere/log"),
 ]
 
 
 @pytest.mark.parametrize("args, fragment", FAKE_DRIVER, ids=[" ".join(a) for a, _ in FAKE_DRIVER])
 def test_fake_panda_driver_bad_input(files, capsys, args, fragment):
-    _check(capsys, ["fake-panda-driver", *[a.format(d=files) for a in args]], fragment)
+    before = _snapshot(files)
+    # A row that were accepted would serve for a simulated second, not until Ctrl-C.
+    argv = ["fake-panda-driver", "--duration", "1", *[a.format(d=files) for a in args]]
+    _check(capsys, argv, fragment.format(d=files))
+    assert _snapshot(files) == before
 
 
 INTERACTIVE = [
@@ -350,6 +546,10 @@ INTERACTIVE = [
     (["--scene", "no_such_scene"], "unknown valve scene 'no_such_scene'"),
     (["--scene", "{d}/nan.yaml"], "nan.yaml: field turn_deg is not a finite number"),
     (["--out", "{d}/full"], "--out {d}/full exists and is not empty"),
+    (["--scene", "{d}/dup_key.yaml"], "key 'turn_deg' appears twice in one mapping (lines 1 and"),
+    (["--scene", "{d}/far_block.yaml"], "local.block.xyz must lie within 100 m of the origin"),
+    (["--out", "{d}/a_file"], "--out {d}/a_file exists and is not a folder"),
+    *UNUSABLE_OUT,
 ]
 
 
@@ -357,7 +557,9 @@ INTERACTIVE = [
 def test_interactive_bad_input(scenes, capsys, args, fragment):
     args = [a.format(d=scenes) for a in args]
     out = [] if "--out" in args else ["--out", str(scenes / "never")]
+    before = _snapshot(scenes)
     _check(capsys, ["interactive", *args, *out], fragment.format(d=scenes), scenes / "never")
+    assert _snapshot(scenes) == before
 
 
 CACHE = [
@@ -373,6 +575,142 @@ def test_cache_bad_input(files, capsys, monkeypatch, args, fragment):
     monkeypatch.setattr("sys.stdin.isatty", lambda: False)
     _check(capsys, ["cache", *[a.format(d=files) for a in args]], fragment.format(d=files))
     assert (files / "flow_0123456789abcdef_01234567.npz").exists()
+
+
+#: Things named like cache entries that are folders: ``clear --yes`` deletes nothing.
+CACHE_FOLDERS = [
+    (["flow_aaaaaaaaaaaaaaaa_01234567.npz"], "flow_aaaaaaaaaaaaaaaa_01234567.npz is named like"),
+    ([".flow_x.tmp"], ".flow_x.tmp is named like a cache entry but is not a file"),
+    (["flow_a.npz", "flow_b.npz"], "flow_a.npz (and 1 more) is named like a cache entry"),
+]
+
+
+@pytest.mark.parametrize(
+    "folders, fragment", CACHE_FOLDERS, ids=[" ".join(f) for f, _ in CACHE_FOLDERS]
+)
+def test_cache_clear_deletes_nothing_when_an_entry_is_a_folder(tmp_path, capsys, folders, fragment):
+    (tmp_path / "flow_0123456789abcdef_01234567.npz").write_bytes(b"entry")
+    (tmp_path / ".flow_0123456789abcdef_01234567.npz.1.tmp").write_bytes(b"part")
+    for name in folders:
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "inside.txt").write_text("mine")
+    before = _snapshot(tmp_path)
+    line = _check(capsys, ["cache", "clear", "--yes", "--dir", str(tmp_path)], fragment)
+    assert "nothing was deleted" in line
+    assert _snapshot(tmp_path) == before
+    # list shows such a folder for what it is, and still lists the real entry.
+    assert cli.main(["cache", "list", "--dir", str(tmp_path)]) == 0
+    listing = capsys.readouterr().out
+    assert "flow_0123456789abcdef_01234567.npz" in listing
+    listed = [n for n in folders if n.startswith("flow_")]  # list shows no .tmp files
+    assert listing.count("not a file: a folder") == len(listed)
+
+
+@pytest.fixture
+def specs(tmp_path):
+    """Sweep specs, good and bad, and folders a sweep cannot write into."""
+    good = "name: s\nscene: default\nmethods: [direct]\ntrials: 1\n"
+    specs = {
+        "good.yaml": good,
+        "dup_key.yaml": good + "trials: 2\n",
+        "dup_grid.yaml": good
+        + "grid:\n  link.channel.delay_s: [0.0]\n  link.channel.delay_s: [0.1]\n",
+        "tab.yaml": good + "grid:\n\tmu: [0.4]\n",
+        "syntax.yaml": good + "methods: [direct\n",
+    }
+    for name, text in specs.items():
+        (tmp_path / name).write_text(text)
+    (tmp_path / "latin1.yaml").write_bytes(good.encode() + b"# \xe9\n")
+    (tmp_path / "a_file").write_text("x")
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "spec.json").write_text("{not json")
+    _unusable_paths(tmp_path)
+    return tmp_path
+
+
+SWEEP = [
+    (["{d}/dup_key.yaml"], "key 'trials' appears twice in one mapping (lines 4 and 5)"),
+    (
+        ["{d}/dup_grid.yaml"],
+        "key 'grid.link.channel.delay_s' appears twice in one mapping (lines 6",
+    ),
+    (["{d}/tab.yaml"], "tab.yaml is not a valid sweep spec: line 6, column 1: a tab character"),
+    (["{d}/syntax.yaml"], "syntax.yaml is not a valid sweep spec: line 6"),
+    (["{d}/latin1.yaml"], "latin1.yaml is not a valid sweep spec: not UTF-8 text"),
+    (["{d}/missing.yaml"], "no sweep spec at {d}/missing.yaml"),
+    (["{d}/good.yaml", "--out", "{d}/a_file"], "--out {d}/a_file exists and is not a folder"),
+    (["{d}/good.yaml", "--out", "{d}/broken"], "{d}/broken/spec.json cannot be read"),
+    (["{d}/good.yaml", "--cache-dir", "{d}/a_file"], "--cache-dir {d}/a_file exists and is not"),
+    (["{d}/good.yaml", "--cache-dir", "{d}/dangling"], "--cache-dir {d}/dangling is a symbolic"),
+    *((["{d}/good.yaml", *args], fragment) for args, fragment in UNUSABLE_OUT),
+]
+
+
+@pytest.mark.parametrize("args, fragment", SWEEP, ids=[" ".join(a) for a, _ in SWEEP])
+def test_sweep_bad_input(specs, capsys, args, fragment):
+    args = [a.format(d=specs) for a in args]
+    out = [] if "--out" in args else ["--out", str(specs / "never")]
+    before = _snapshot(specs)
+    _check(capsys, ["sweep", *args, *out], fragment.format(d=specs), specs / "never")
+    assert _snapshot(specs) == before
+
+
+def test_a_run_that_raises_leaves_its_manifest_crashed_not_running(tmp_path):
+    import argparse
+
+    from drake_teleop.common.manifest import Manifest
+
+    for exc, status in (
+        (RuntimeError("Unknown contact_model: 'jelly'"), "crashed"),
+        (KeyboardInterrupt(), "interrupted"),
+    ):
+        manifest = Manifest(tmp_path, "bilateral", argparse.Namespace(duration=1.0))
+        manifest.write()
+        with pytest.raises(type(exc)), manifest.on_error():
+            raise exc
+        saved = json.loads((tmp_path / "manifest.json").read_text())
+        assert saved["status"] == status and saved["end_time"]
+    assert "error" not in saved
+    # An ending the run recorded itself is kept.
+    manifest = Manifest(tmp_path, "bilateral", argparse.Namespace())
+    with pytest.raises(ValueError), manifest.on_error():
+        manifest.finish("robot interface error")
+        raise ValueError("after the end")
+    assert json.loads((tmp_path / "manifest.json").read_text())["status"] == "robot interface error"
+
+
+def test_the_crashed_manifest_names_the_error(tmp_path):
+    import argparse
+
+    from drake_teleop.common.manifest import Manifest
+
+    manifest = Manifest(tmp_path, "bilateral", argparse.Namespace())
+    with pytest.raises(RuntimeError), manifest.on_error():
+        raise RuntimeError("Unknown contact_model:\n 'jelly'")
+    saved = json.loads((tmp_path / "manifest.json").read_text())
+    assert saved["error"] == "RuntimeError: Unknown contact_model: 'jelly'"
+
+
+def test_the_contact_names_checked_are_the_ones_drake_accepts():
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_teleop.teleop.bilateral_config import (
+        CONTACT_MODELS,
+        DISCRETE_CONTACT_APPROXIMATIONS,
+    )
+
+    def accepted(**names):
+        try:
+            AddMultibodyPlant(MultibodyPlantConfig(time_step=1e-3, **names), DiagramBuilder())
+        except RuntimeError:
+            return False
+        return True
+
+    assert all(accepted(contact_model=n) for n in CONTACT_MODELS)
+    assert all(accepted(discrete_contact_approximation=n) for n in DISCRETE_CONTACT_APPROXIMATIONS)
+    assert not accepted(contact_model="jelly")
+    assert not accepted(discrete_contact_approximation="soft")
 
 
 def test_the_library_raises_the_same_errors(files):
