@@ -19,6 +19,7 @@ from drake_teleop.tasks.valve.experiment_config import (
     dump_config,
     load_config,
 )
+from drake_teleop.tasks.valve.metrics import format_table
 from drake_teleop.tasks.valve.trials import (
     TrialParams,
     sample_trials,
@@ -77,6 +78,12 @@ def test_a_failing_trial_is_recorded_and_the_others_run(failing_then_good, capsy
     assert (a / "logs" / "direct_trial1.npz").is_file()
     assert not (a / "logs" / "direct_trial0.npz").exists()
     assert (a / "fig6_direct.png").stat().st_size > 1000
+    # The real-time factors come with the machine and the process layout they ran on.
+    machine = s["machine"]
+    assert machine["process_layout"] == "one process" and machine["cpus"] == os.cpu_count()
+    assert machine["cpu_model"] not in ("", "unknown")
+    footer = format_table(s).splitlines()[-1]
+    assert machine["cpu_model"] in footer and footer.endswith("one process)")
 
 
 @pytest.mark.slow

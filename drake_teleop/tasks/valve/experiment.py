@@ -10,6 +10,7 @@ checks what the config names (scene, robots) before anything runs.
 from __future__ import annotations
 
 import dataclasses
+import os
 import platform
 import sys
 import time
@@ -59,14 +60,31 @@ __all__ = ["TRIAL_STATUSES", "load_experiment", "run_experiment", "write_plots"]
 TRIAL_STATUSES = ("ok", "failed", "interrupted", "not_run")
 
 
-def _machine() -> dict:
-    import os
+def _cpu_model() -> str:
+    """The CPU's model name as ``lscpu`` gives it (``/proc/cpuinfo``), else Python's."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
 
+
+def _machine(config: ValveExperimentConfig) -> dict:
+    """Where the run's real-time factors come from: the CPU, its load, and the process
+    layout (a trial in one process, or each side in its own)."""
     return {
         "python": sys.version.split()[0],
         "platform": platform.platform(),
+        "cpu_model": _cpu_model(),
         "cpus": os.cpu_count(),
         "load_avg_1min": os.getloadavg()[0],
+        "process_layout": (
+            "two processes, one per side (run.parallel_sides)"
+            if config.run.parallel_sides
+            else "one process"
+        ),
     }
 
 
@@ -284,7 +302,7 @@ def run_experiment(
         "interfaces": (
             dataclasses.asdict(config.interfaces) if config.interfaces.any_lcm else None
         ),
-        "machine": _machine(),
+        "machine": _machine(config),
         "channel": dataclasses.asdict(config.link.channel),
         "feedback": dataclasses.asdict(config.link.feedback),
         "paper_table_ii": PAPER_TABLE_II,

@@ -187,4 +187,12 @@ def format_table(summary: dict) -> str:
         "mapping stretch along path (sv of J)",
         lambda m: f"{s[m]['jacobian_sv_min']:.2f} .. {s[m]['jacobian_sv_max']:.2f}",
     )
+    machine = summary.get("machine")
+    if machine:
+        # Real-time factors mean little without the machine and the process layout.
+        lines.append(
+            f"(real-time factors on {machine.get('cpu_model', 'an unnamed CPU')}, "
+            f"{machine.get('cpus')} CPUs, load {machine.get('load_avg_1min', 0):.1f}, "
+            f"{machine.get('process_layout', 'one process')})"
+        )
     return "\n".join(lines)
