@@ -256,6 +256,8 @@ BILATERAL = [
         "remote.interface.lcm_url (--lcm-url): LCM cannot",
     ),
     (["--local", "lcm", "--lcm-url", "udpm://999.1.1.1:1"], "Bad multicast IP address"),
+    (["--duration", "1e6"], "--duration 1e+06 is about 1,000,000 simulated s (about 4.1 days"),
+    (["--duration", "3601"], "past the limit of 3,600 simulated s (the logs kept in memory"),
     *ROBOT_ROWS,
 ]
 
@@ -410,6 +412,12 @@ VALVE = [
         "--out {d}/dangling/sub is under {d}/dangling, a symbolic link",
     ),
     (["--out", "{d}/full/mine.txt"], "--out {d}/full/mine.txt exists and is not a folder"),
+    (
+        ["--method", "direct", "--trials", "1000000000", "--valves", "1"],
+        "--trials 1000000000 x 1 method(s) = 1,000,000,000 trial(s) of 1 valve(s) is about "
+        "1.4e+10 simulated s",
+    ),
+    (["--trials", "30000"], "past the limit of 1,000,000 simulated s (about 12 days on one"),
     *ROBOT_ROWS,
 ]
 
@@ -446,6 +454,9 @@ TOY2D = [
     (["--coupling-layers", "0"], "argument --coupling-layers: must be >= 1"),
     (["--hidden-units", "-1"], "argument --hidden-units: must be >= 1"),
     (["--methods", "spline"], "argument --methods: invalid choice: 'spline'"),
+    (["--ns", "1000000"], "--ns 1000000 is about 5,000,000 points"),
+    (["--ns", "1", "100001"], "past the limit of 500,000 points (N_s = 100,000"),
+    (["--repeats", "2000000"], "--repeats 2000000 is about 2,000,000 timed calls per kind"),
     (["--out", "{d}/a_file"], "--out {d}/a_file exists and is not a folder"),
     (["--out", "{d}/full"], "--out {d}/full exists and is not empty"),
     *UNUSABLE_OUT,
@@ -481,6 +492,9 @@ BENCH = [
     (["--ns", "0"], "argument --ns: must be >= 1"),
     (["--repeats", "many"], "argument --repeats: 'many' is not an integer"),
     (["--train-repeats", "0"], "argument --train-repeats: must be >= 1"),
+    (["--ns", "200000"], "--ns 200000 is about 1,000,000 points"),
+    (["--repeats", "2000000"], "past the limit of 1,000,000 timed calls per kind"),
+    (["--train-repeats", "5000"], "--train-repeats 5000 is about 5,000 fits per N_s"),
 ]
 
 
@@ -539,6 +553,7 @@ INTERACTIVE = [
     (["--duration", "0"], "--duration must be a positive number of seconds, got 0"),
     (["--duration", "nan"], "--duration must be a positive number of seconds, got nan"),
     (["--fps", "0"], "--fps must be in 1..64, got 0"),
+    (["--duration", "1e5"], "--duration 100000 is about 100,000 simulated s (about 27.8 h at"),
     (["--fps", "nan"], "--fps must be in 1..64, got nan"),
     (["--port", "80"], "--port must be 0 or in 1024..65535, got 80"),
     (["--port", "http"], "argument --port: invalid int value: 'http'"),
@@ -617,6 +632,11 @@ def specs(tmp_path):
         + "grid:\n  link.channel.delay_s: [0.0]\n  link.channel.delay_s: [0.1]\n",
         "tab.yaml": good + "grid:\n\tmu: [0.4]\n",
         "syntax.yaml": good + "methods: [direct\n",
+        "huge.yaml": good.replace("trials: 1", "trials: 1000000000"),
+        "huge_grid.yaml": good.replace("methods: [direct]", "methods: [direct, iterative]")
+        + "grid:\n  link.channel.delay_s: [{v}]\n  link.channel.loss: [{v}]\n".format(
+            v=", ".join(f"{i / 1000:g}" for i in range(400))
+        ),
     }
     for name, text in specs.items():
         (tmp_path / name).write_text(text)
@@ -638,6 +658,14 @@ SWEEP = [
     (["{d}/syntax.yaml"], "syntax.yaml is not a valid sweep spec: line 6"),
     (["{d}/latin1.yaml"], "latin1.yaml is not a valid sweep spec: not UTF-8 text"),
     (["{d}/missing.yaml"], "no sweep spec at {d}/missing.yaml"),
+    (
+        ["{d}/huge.yaml"],
+        "1 scene(s) x 1 method(s) x trials 1000000000 = 1,000,000,000 trial(s) of 4 valve(s)",
+    ),
+    (
+        ["{d}/huge_grid.yaml"],
+        "x grid (400 link.channel.delay_s x 400 link.channel.loss) x trials 1 = 320,000",
+    ),
     (["{d}/good.yaml", "--out", "{d}/a_file"], "--out {d}/a_file exists and is not a folder"),
     (["{d}/good.yaml", "--out", "{d}/broken"], "{d}/broken/spec.json cannot be read"),
     (["{d}/good.yaml", "--cache-dir", "{d}/a_file"], "--cache-dir {d}/a_file exists and is not"),

@@ -78,13 +78,13 @@ def test_every_option_of_the_valve_command_sets_a_config_path():
     parser = argparse.ArgumentParser()
     valve_command.add_arguments(parser)
     dests = {a.dest for a in parser._actions if a.option_strings} - {"help"}
-    assert dests - set(OPTIONS) == {"config", "print_config", "from_manifest"}
+    assert dests - set(OPTIONS) == {"config", "print_config", "from_manifest", "no_limits"}
     paths = leaf_paths(ValveExperimentConfig)
     for dest, option in OPTIONS.items():
         assert option.flag in {s for a in parser._actions for s in a.option_strings}, dest
         assert all(p in paths for p in option.paths), dest
     assert parser.parse_args([]) == argparse.Namespace(
-        config=None, print_config=False, from_manifest=None
+        config=None, print_config=False, from_manifest=None, no_limits=False
     )  # an option not given leaves the config as it is
     assert flag_of("link.channel.delay_s") == "--delay-ms"
     assert flag_of("link.channel.outages[1]") == "--outage"

@@ -40,3 +40,13 @@ def positive_float(text: str) -> float:
     if not v > 0:
         raise argparse.ArgumentTypeError(f"must be > 0, got {v:g}")
     return v
+
+
+def add_no_limits_argument(parser: argparse.ArgumentParser) -> None:
+    """``--no-limits``: run a plan past the command's limits (:mod:`drake_teleop.common.plan`)."""
+    parser.add_argument(
+        "--no-limits",
+        action="store_true",
+        help="run even if the plan (trials, simulated seconds, points) is past this "
+        "command's limits, which refuse runs nobody means (see the manual's Commands page)",
+    )

@@ -13,11 +13,13 @@ import statistics
 import sys
 import time
 
-from drake_teleop.cli._options import positive_int
+from drake_teleop.cli._options import add_no_limits_argument, positive_int
 from drake_teleop.cli.main import main as cli_main
+from drake_teleop.common.plan import Plan, announce, check_plan
 from drake_teleop.mappings import IterativeMapping
 from drake_teleop.mappings import quaternion as quat
 from drake_teleop.tasks.toy2d.scene import toy_poses
+from drake_teleop.tasks.toy2d.table import toy_plans
 
 #: The paper's Table I, iterative column, keyed by N_s: train s, forward/backward/velocity ms.
 PAPER_ITERATIVE = {
@@ -54,6 +56,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="fits per N_s; the median wall time of the whole fit call is reported (default: 5)",
     )
     parser.add_argument("--markdown", action="store_true", help="also print the table as Markdown")
+    add_no_limits_argument(parser)
+
+
+#: The most fits per N_s without --no-limits (the median of 5 is the default).
+MAX_TRAIN_REPEATS = 1000
+
+
+def check_bench_plan(args: argparse.Namespace) -> Plan:
+    """Refuse a bench past its limits (points, timed calls, fits per N_s) before any work;
+    returns its whole plan."""
+    checks, plan = toy_plans(
+        args.ns,
+        ["iterative"],
+        args.repeats,
+        fits_per_ns=args.train_repeats,
+        kinds=4,
+        fits_option=f" x --train-repeats {args.train_repeats}",
+    )
+    checks.append(
+        Plan(
+            what=f"--train-repeats {args.train_repeats}",
+            amount=args.train_repeats,
+            unit="fits per N_s",
+            limit=MAX_TRAIN_REPEATS,
+            why="200 times the default; the median of 1,000 fits is as steady as it gets",
+        )
+    )
+    for check in checks:
+        check_plan(check, no_limits=args.no_limits)
+    return plan
 
 
 def _median_call_ms(fn, args_list, repeats: int) -> float:
@@ -230,7 +262,10 @@ def _cpu_model() -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    # --ns, --repeats, --train-repeats >= 1: checked while parsing (positive_int).
+    # --ns, --repeats, --train-repeats >= 1: checked while parsing (positive_int); their
+    # sizes here, before any work.
+    plan = check_bench_plan(args)
+    announce(plan)
     load = os.getloadavg()
     print(
         f"machine: {_cpu_model()}, {os.cpu_count()} CPUs, "

@@ -11,7 +11,7 @@ from drake_teleop.cli._link import (
     add_link_arguments,
     link_configs,
 )
-from drake_teleop.cli._options import positive_float
+from drake_teleop.cli._options import add_no_limits_argument, positive_float
 from drake_teleop.cli._output import fresh_run_dir
 from drake_teleop.cli._robots import (
     add_robot_arguments,
@@ -28,6 +28,7 @@ from drake_teleop.common.errors import (
 from drake_teleop.common.io import save_figure_atomic, write_json_atomic
 from drake_teleop.common.manifest import Manifest
 from drake_teleop.common.out_dir import check_out_dir, make_out_dir
+from drake_teleop.common.plan import Plan, announce, check_plan
 from drake_teleop.hardware.lcm_url import open_lcm
 from drake_teleop.hardware.options import (
     add_interface_arguments,
@@ -49,6 +50,31 @@ EPILOG = (
     "130 interrupted by Ctrl-C or SIGTERM (summary.json says "
     '"complete": false and covers what was simulated; a second Ctrl-C exits at once)'
 )
+
+#: Wall seconds per simulated second of the demo loop: 10 simulated s took 3.5 s on the
+#: 2-core development machine (real-time factor ~2.9; BENCHMARKS.md has 2.7-3.0).
+WALL_S_PER_SIMULATED_S = 0.35
+#: The loop's logs, kept in memory until the run ends: ~0.7 MB per simulated second
+#: (the peak RSS of 2 s and 12 s runs differed by 7 MB).
+LOG_BYTES_PER_SIMULATED_S = 0.7e6
+#: The longest --duration without --no-limits: an hour of the loop, ~2.5 GB of logs.
+LIMIT_SIMULATED_S = 3600.0
+
+
+def duration_plan(option: str, duration: float, *, wall_s_per_s: float, rate: str) -> Plan:
+    """The plan of ``duration`` simulated seconds of the bilateral loop (its logs grow
+    with it; :data:`LIMIT_SIMULATED_S`)."""
+    return Plan(
+        what=f"{option} {duration:g}",
+        amount=duration,
+        unit="simulated s",
+        limit=LIMIT_SIMULATED_S,
+        why=f"the logs kept in memory grow by ~{LOG_BYTES_PER_SIMULATED_S / 1e6:g} MB per "
+        f"simulated s: ~{LIMIT_SIMULATED_S * LOG_BYTES_PER_SIMULATED_S / 1e9:.1f} GB at the limit",
+        wall_s=duration * wall_s_per_s,
+        rate=rate,
+    )
+
 
 _OUTPUTS = ("ee_trajectories.png", "operator_force.png", "summary.json", "manifest.json")
 
@@ -98,6 +124,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_interface_arguments(parser)
     add_robot_arguments(parser, default=None)
     add_link_arguments(parser)
+    add_no_limits_argument(parser)
 
 
 def _out_dir(out: Path | None, force: bool, plots: bool) -> Path:
@@ -238,8 +265,16 @@ def _start_remote_at_mapped_pose(config, mapping) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    plan = duration_plan(
+        "--duration",
+        args.duration,
+        wall_s_per_s=WALL_S_PER_SIMULATED_S,
+        rate=f"at ~{WALL_S_PER_SIMULATED_S:g} wall s per simulated s",
+    )
+    check_plan(plan, no_limits=args.no_limits)
     config, mapping, robot_kwargs = _load_inputs(args)
     out = _out_dir(args.out, args.force, not args.no_plots)
+    announce(plan)
     # The handlers stay while the outputs are written: a second Ctrl-C exits at once.
     with interrupt.graceful_signals("bilateral"):
         return _simulate(args, config, mapping, robot_kwargs, out)

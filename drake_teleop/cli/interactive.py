@@ -7,10 +7,13 @@ import os
 import sys
 from pathlib import Path
 
+from drake_teleop.cli._options import add_no_limits_argument
 from drake_teleop.cli._output import prepare_out_dir
+from drake_teleop.cli.bilateral import duration_plan
 from drake_teleop.common import interrupt
 from drake_teleop.common.errors import EXIT_INTERRUPTED, EXIT_OK
 from drake_teleop.common.manifest import Manifest
+from drake_teleop.common.plan import announce, check_plan
 from drake_teleop.interactive.session import build_session, run_session
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve.scene.config import SceneError
@@ -66,6 +69,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--no-cache", action="store_true", help="train the NN mapping even if a cached one exists"
     )
+    add_no_limits_argument(parser)
 
 
 def _fail(message: str) -> int:
@@ -80,12 +84,19 @@ def run(args: argparse.Namespace) -> int:
         return _fail(f"--fps must be in 1..64, got {args.fps}")
     if args.port is not None and args.port != 0 and not 1024 <= args.port <= 65535:
         return _fail(f"--port must be 0 or in 1024..65535, got {args.port}")
+    plan = None
+    if args.duration is not None:
+        # The same loop as bilateral's, its logs as large, paced to real time.
+        plan = duration_plan("--duration", args.duration, wall_s_per_s=1.0, rate="at real time")
+        check_plan(plan, no_limits=args.no_limits)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
         scene = valve_scene.load_scene(args.scene)
     except SceneError as e:
         return _fail(str(e))
     out = prepare_out_dir(args.out, args.force, command="interactive")
+    if plan is not None:
+        announce(plan)
     from pydrake.common.yaml import yaml_dump_typed
 
     manifest = Manifest(out, "interactive", args)

@@ -6,12 +6,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from drake_teleop.cli._options import positive_int
+from drake_teleop.cli._options import add_no_limits_argument, positive_int
 from drake_teleop.common import interrupt
 from drake_teleop.common.errors import EXIT_INTERRUPTED, InputError
 from drake_teleop.common.out_dir import check_out_dir
+from drake_teleop.common.plan import announce
 from drake_teleop.sweep.sweep import run_sweep
-from drake_teleop.sweep.sweep_config import load_sweep_spec
+from drake_teleop.sweep.sweep_config import load_sweep_spec, sweep_plan
+from drake_teleop.tasks.valve import scene as valve_scene
 
 HELP = "run a study (scenes x methods x grid x trials) of valve trials on a Dask cluster"
 
@@ -58,12 +60,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="when resuming, run the trials that failed again (their rows are replaced)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_no_limits_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
 
     # Bad input raises InputError (SweepSpecError, SweepFolderError): one line, exit 2.
-    spec = load_sweep_spec(args.spec)
+    spec = load_sweep_spec(args.spec, limits=not args.no_limits)
+    scenes = [(ref, valve_scene.load_scene(ref)) for ref in spec.scenes]
+    announce(sweep_plan(spec, scenes, workers=1 if args.address else args.workers))
     out = args.out if args.out is not None else Path("runs") / f"sweep-{spec.name}"
     if args.cache_dir is not None:  # made by the workers: a bad one would fail every trial
         check_out_dir(args.cache_dir, option="--cache-dir")

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from drake_teleop.cli._options import (
+    add_no_limits_argument,
     non_negative_int,
     positive_float,
     positive_int,
@@ -18,8 +19,15 @@ from drake_teleop.common.errors import (
 )
 from drake_teleop.common.io import write_json_atomic, write_text_atomic
 from drake_teleop.common.manifest import Manifest
+from drake_teleop.common.plan import announce, check_plan
 from drake_teleop.tasks.toy2d.plots import plot_fig4
-from drake_teleop.tasks.toy2d.table import METHOD_LABELS, format_table, measure, warm_up
+from drake_teleop.tasks.toy2d.table import (
+    METHOD_LABELS,
+    format_table,
+    measure,
+    toy_plans,
+    warm_up,
+)
 
 METHODS = ("iterative", "nn")
 
@@ -84,13 +92,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--fast", action="store_true", help="quick check: N_s = 1 only, 100 timing repeats"
     )
     parser.add_argument("--progress", action="store_true", help="show training progress bars")
+    add_no_limits_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     ns_list = [1] if args.fast else list(dict.fromkeys(args.ns))
     repeats = min(args.repeats, 100) if args.fast else args.repeats
     flow_options = {"coupling_layers": args.coupling_layers, "hidden_units": args.hidden_units}
+    # Before anything is sampled, allocated or written: --ns and --repeats size arrays.
+    checks, plan = toy_plans(ns_list, args.methods, repeats, nn_seconds=args.max_seconds)
+    for check in checks:
+        check_plan(check, no_limits=args.no_limits)
     out = prepare_out_dir(args.out, args.force, command="toy2d")
+    announce(plan)
 
     import warnings
 

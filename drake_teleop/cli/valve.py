@@ -12,6 +12,7 @@ from pydrake.common.yaml import yaml_dump_typed
 
 from drake_teleop.cli._link import add_link_arguments
 from drake_teleop.cli._options import (
+    add_no_limits_argument,
     non_negative_int,
     positive_int,
 )
@@ -30,6 +31,7 @@ from drake_teleop.common.manifest import (
     ManifestError,
     load_manifest,
 )
+from drake_teleop.common.plan import announce, check_plan
 from drake_teleop.hardware.options import add_interface_arguments
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.experiment import (
@@ -166,6 +168,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="print the resolved config (YAML) on stdout and exit, running nothing",
     )
+    add_no_limits_argument(parser)
     parser.add_argument(
         "--from-manifest",
         type=Path,
@@ -246,6 +249,18 @@ def run(args: argparse.Namespace) -> int:
     if args.print_config:
         sys.stdout.write(dump_config(config))
         return EXIT_OK
+    # The plan is checked before the trials' parameters are drawn (a list of --trials
+    # entries) and before anything is written.
+    n_trials = config.trials if trial_params is None else len(trial_params)
+    methods = len(config.methods)
+    plan = valve_trials.trials_plan(
+        f"--trials {n_trials} x {methods} method(s)",
+        n_trials * methods,
+        config.scene.valves or len(scene.local.valves),
+        limit=valve_trials.VALVE_LIMIT_SIMULATED_S,
+        why=valve_trials.VALVE_LIMIT_WHY,
+    )
+    check_plan(plan, no_limits=args.no_limits)
     if trial_params is None:
         trial_params = valve_trials.sample_trials(config.trials, config.seed)
     out = prepare_out_dir(
@@ -276,6 +291,7 @@ def run(args: argparse.Namespace) -> int:
         f"{robots['remote'].name} (remote), methods {config.methods}, {len(trial_params)} "
         f"trial(s), seed {config.seed} -> {out}"
     )
+    announce(plan)
     # The handlers stay while the outputs are written: a second Ctrl-C exits at once.
     with interrupt.graceful_signals("valve"):
         status = "crashed"

@@ -99,7 +99,8 @@ def fit_task(task: dict, cache_dir: str) -> str:
     """Fit (or find in the cache) the NN mapping of ``task``'s scene variant."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     scene = valve_scene.load_scene(task["scene"])
-    tp = valve_trials.sample_trials(task["trials"], task["seed"])[task["trial"]]
+    # Trial k alone: its draw does not depend on the count (no list of every trial).
+    tp = valve_trials.trial_at(task["trial"], task["seed"])
     fit_scene_mapping(
         task["config"], "nn", valve_trials.perturb_scene(scene, tp), cache_dir=Path(cache_dir)
     )
@@ -128,7 +129,7 @@ def run_task(task: dict, out: str, cache_dir: str, _fitted=None) -> dict:
         **{f"grid.{k}": _cell(v) for k, v in task["point"].items()},
     }
     try:
-        row["seed"] = valve_trials.sample_trials(task["trials"], task["seed"])[task["trial"]].seed
+        row["seed"] = valve_trials.trial_at(task["trial"], task["seed"]).seed
         config = copy.deepcopy(task["config"])
         config.output.out = str(folder)
         summary = run_experiment(config, trial_indices=[task["trial"]], progress=False)

@@ -32,7 +32,9 @@ from drake_teleop.common.config_paths import (
     set_path,
 )
 from drake_teleop.common.errors import InputError
+from drake_teleop.common.plan import Plan, check_plan
 from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.config_checks import validate_config
 from drake_teleop.tasks.valve.experiment import load_experiment
 from drake_teleop.tasks.valve.experiment_config import (
@@ -233,8 +235,13 @@ def _int(value, key: str, low: int) -> int:
     return value
 
 
-def check_spec(raw, *, base: Path | None = None, where: str = "sweep spec") -> SweepSpec:
+def check_spec(
+    raw, *, base: Path | None = None, where: str = "sweep spec", limits: bool = True
+) -> SweepSpec:
     """Check a spec given as plain data (what YAML gives) and return it typed.
+
+    With ``limits``, a spec whose plan (:func:`sweep_plan`) is past
+    :data:`SWEEP_LIMIT_SIMULATED_S` is refused before its grid points are enumerated.
 
     Raises:
         SweepSpecError: one line naming the first bad key or value.
@@ -313,8 +320,48 @@ def check_spec(raw, *, base: Path | None = None, where: str = "sweep spec") -> S
         grid=dict(grid),
         keys=keys,
     )
+    if limits:
+        try:
+            check_plan(sweep_plan(spec, resolved))
+        except InputError as e:
+            raise SweepSpecError(str(e)) from None
     _check_points(spec, resolved)
     return spec
+
+
+#: The most simulated seconds of trials a sweep plans without --no-limits: ~116 days of
+#: one core (12 days on 10 workers), 10 times a valve run's limit and over 50 times the
+#: shipped studies' largest.
+SWEEP_LIMIT_SIMULATED_S = 1e7
+
+
+def planned_trials(spec: SweepSpec) -> int:
+    """How many trials ``spec`` runs, counted without enumerating its grid."""
+    per_scene = 0
+    for method in spec.methods:
+        points = 1
+        for key, values in spec.grid.items():
+            if spec.keys[key].applies_to(method):
+                points *= len(values)
+        per_scene += points
+    return per_scene * spec.trials * len(spec.scenes)
+
+
+def sweep_plan(spec: SweepSpec, scenes, workers: int = 1) -> Plan:
+    """The plan of ``spec`` (``scenes``: its ``(ref, scene)`` pairs, for their valve
+    counts), run on ``workers`` workers."""
+    valves = max(spec.valves or len(scene.local.valves) for _, scene in scenes)
+    grid = " x ".join(f"{len(v)} {k}" for k, v in spec.grid.items())
+    return valve_trials.trials_plan(
+        f"{len(spec.scenes)} scene(s) x {len(spec.methods)} method(s)"
+        + (f" x grid ({grid})" if grid else "")
+        + f" x trials {spec.trials}",
+        planned_trials(spec),
+        valves,
+        limit=SWEEP_LIMIT_SIMULATED_S,
+        why="about 116 days of one core",
+        workers=workers,
+    )
 
 
 def _check_points(spec: SweepSpec, scenes) -> None:
@@ -335,8 +382,8 @@ def _check_points(spec: SweepSpec, scenes) -> None:
                     raise SweepSpecError(f"grid {point}: scene {ref!r}: {e}") from None
 
 
-def load_sweep_spec(path) -> SweepSpec:
-    """Read and check a spec file.
+def load_sweep_spec(path, *, limits: bool = True) -> SweepSpec:
+    """Read and check a spec file (``limits``: refuse a plan past the sweep's limit).
 
     Raises:
         SweepSpecError: unreadable file, not YAML, or a bad key or value (one line).
@@ -348,7 +395,7 @@ def load_sweep_spec(path) -> SweepSpec:
     text = read_yaml_text(path, what="sweep spec", error=SweepSpecError)
     raw = load_yaml_data(text, str(path), what="sweep spec", error=SweepSpecError)
     try:
-        return check_spec(raw, base=path.parent, where=str(path))
+        return check_spec(raw, base=path.parent, where=str(path), limits=limits)
     except SweepSpecError as e:
         msg = str(e)
         raise SweepSpecError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from None
@@ -364,4 +411,6 @@ __all__ = [
     "check_spec",
     "grid_key",
     "load_sweep_spec",
+    "planned_trials",
+    "sweep_plan",
 ]

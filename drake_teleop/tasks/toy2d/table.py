@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from drake_teleop.common.plan import Plan
 from drake_teleop.mappings.base import Mapping
 from drake_teleop.mappings.flow.mapping import FlowMapping
 from drake_teleop.mappings.iterative.mapping import IterativeMapping
@@ -32,6 +33,81 @@ PAPER_TABLE_I = {
 BATCH_KEYS = ("forward_per_s", "backward_per_s", "velocity_per_s")
 
 METHOD_LABELS = {"iterative": "Iterative", "nn": "NN (Real NVP)"}
+
+#: Points of the toy scene per N_s (five objects).
+POINTS_PER_NS = 5
+#: The most points one toy fit takes without --no-limits: N_s = 100,000, a thousand times
+#: the paper's largest (N_s = 100); ~30 MB of poses, an iterative fit of ~20 s.
+MAX_POINTS = 500_000
+#: The most timed single-pose calls per kind without --no-limits (each call's time is
+#: kept; ~17 min at 1 ms a call): 500 times the defaults.
+MAX_TIMED_CALLS = 1_000_000
+#: Measured on the 2-core development machine: an iterative toy fit takes ~4e-5 s a
+#: point (0.21 s at 5,000 points), a timed single-pose call up to ~1e-4 s at N_s = 100.
+ITERATIVE_S_PER_POINT = 4e-5
+CALL_S = 1e-4
+
+
+def toy_plans(
+    ns_list,
+    methods,
+    repeats: int,
+    *,
+    nn_seconds: float = 0.0,
+    fits_per_ns: int = 1,
+    kinds: int = 3,
+    fits_option: str = "",
+) -> tuple[list[Plan], Plan]:
+    """The limits a toy run is checked against (points of its largest fit, timed calls
+    per kind) and its whole plan (fits, about how long) for the announcement.
+
+    Args:
+        ns_list: the N_s values (``--ns``).
+        methods: the methods fitted at each N_s.
+        repeats: timed single-pose calls per kind (``--repeats``).
+        nn_seconds: the NN fit's budget (``--max-seconds``), counted in full.
+        fits_per_ns: fits of each method at each N_s (bench's ``--train-repeats``).
+        kinds: the timed call kinds (forward, backward, velocity...).
+        fits_option: how the inputs name ``fits_per_ns`` (``" x --train-repeats 5"``).
+    """
+    ns_max = max(ns_list)
+    points = POINTS_PER_NS * ns_max
+    checks = [
+        Plan(
+            what=f"--ns {ns_max}",
+            amount=points,
+            unit="points",
+            limit=MAX_POINTS,
+            why="N_s = 100,000, a thousand times the paper's largest fit",
+            wall_s=ITERATIVE_S_PER_POINT * points,
+            rate="for an iterative fit",
+        ),
+        Plan(
+            what=f"--repeats {repeats}",
+            amount=repeats,
+            unit="timed calls per kind",
+            limit=MAX_TIMED_CALLS,
+            why="each call's time is kept; ~17 min a kind at 1 ms a call",
+            wall_s=repeats * kinds * CALL_S,
+            rate="for one mapping",
+        ),
+    ]
+    fits = len(ns_list) * len(methods) * fits_per_ns
+    wall = 0.0
+    for ns in ns_list:
+        for m in methods:
+            fit = nn_seconds if m == "nn" else ITERATIVE_S_PER_POINT * POINTS_PER_NS * ns
+            wall += fits_per_ns * fit + repeats * kinds * CALL_S
+    run = Plan(
+        what=f"{len(ns_list)} N_s x {len(methods)} method(s){fits_option}",
+        amount=fits,
+        unit="fits",
+        limit=float("inf"),
+        why="",
+        wall_s=wall,
+        rate="at most" if "nn" in methods else "",
+    )
+    return checks, run
 
 
 @dataclass
