@@ -220,3 +220,74 @@ def test_sweep_signal_keeps_the_rows_and_writes_an_incomplete_aggregate(tmp_path
     assert "**Incomplete**: interrupted by" in (out / "aggregate.md").read_text()
     assert json.loads((out / "aggregate.json").read_text())[0]["ok"] == rows
     assert not list(out.glob("*.tmp")) and not list(out.glob(".*.tmp"))
+
+
+def _wait_for_line(proc, prefix: str, timeout: float) -> list[str]:
+    """Read ``proc``'s stdout until a line starts with ``prefix``; returns the lines."""
+    lines: list[str] = []
+    found = threading.Event()
+
+    def read():
+        for line in proc.stdout:
+            lines.append(line.rstrip("\n"))
+            if line.startswith(prefix):
+                found.set()
+                return
+
+    threading.Thread(target=read, daemon=True).start()
+    if not found.wait(timeout):
+        proc.kill()
+        pytest.fail(f"no line starting {prefix!r} after {timeout} s: {lines}")
+    return lines
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_the_fake_driver_stops_on_a_signal_and_says_what_it_served(tmp_path, sig):
+    proc = _start(["fake-panda-driver", "--duration", "600"], tmp_path)
+    _wait_for_line(proc, "fake Panda driver on", timeout=120)
+    time.sleep(2.0)  # serving: simulating, paced to real time
+    rc, stdout, stderr, dt = _interrupt(proc, timeout=30, sig=sig)
+    assert rc == 130, stderr
+    assert f"drake-teleop fake-panda-driver: {sig.name}: stopping" in stderr
+    assert "Traceback" not in stderr
+    last = stdout.strip().splitlines()[-1]
+    assert last.startswith("simulated ") and last.endswith(f"stopped by {sig.name}"), stdout
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_command_with_nothing_to_save_stops_with_one_line(tmp_path, sig):
+    # bench only prints: the signal ends it where it is, status 130, no traceback.
+    proc = _start(["bench", "--ns", "100", "--repeats", "200000"], tmp_path)
+    _wait_for_line(proc, "machine:", timeout=120)
+    time.sleep(1.0)
+    rc, _, stderr, _ = _interrupt(proc, timeout=30, sig=sig)
+    assert rc == 130, stderr
+    assert stderr.strip().splitlines() == [f"drake-teleop bench: {sig.name}: stopped"]
+
+
+def test_valve_sigterm_while_fitting_and_building_marks_the_run_interrupted(tmp_path):
+    out = tmp_path / "run"
+    args = ["valve", "--method", "iterative", "--trials", "1", "--valves", "1", "--out", str(out)]
+    proc = _start(args, tmp_path)
+    _wait_for(proc, out / "manifest.json", timeout=300)  # the fit and the build follow
+    rc, _, stderr, _ = _interrupt(proc, sig=signal.SIGTERM)
+    assert rc == 130, stderr
+    assert "SIGTERM: stopping" in stderr and "Traceback" not in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False
+    assert [t["status"] for t in summary["trials"]] == ["interrupted"]
+    assert json.loads((out / "manifest.json").read_text())["status"] == "interrupted"
+
+
+def test_reliability_sigterm_keeps_the_finished_rows_marked_incomplete(tmp_path):
+    out = tmp_path / "run"
+    proc = _start(["reliability", "--quick", "--out", str(out)], tmp_path)
+    _wait_for_line(proc, "reliability study", timeout=120)
+    time.sleep(3.0)  # fitting, or in the first row's trial
+    rc, stdout, stderr, _ = _interrupt(proc, sig=signal.SIGTERM)
+    assert rc == 130, stderr
+    assert "reliability: SIGTERM: stopping" in stderr and "Traceback" not in stderr
+    results = json.loads((out / "results.json").read_text())
+    assert results["complete"] is False and results["stop_reason"] == "SIGTERM"
+    assert len(results["valve"]) < 6  # the quick study has 6 valve rows
+    assert "Incomplete: stopped by SIGTERM" in (out / "RELIABILITY.md").read_text()

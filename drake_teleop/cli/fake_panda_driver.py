@@ -8,8 +8,9 @@ import time
 from pathlib import Path
 
 from drake_teleop.cli._options import positive_float
+from drake_teleop.common import interrupt
 from drake_teleop.common.config_io import load_typed
-from drake_teleop.common.errors import ConfigError, InputError
+from drake_teleop.common.errors import EXIT_INTERRUPTED, EXIT_OK, ConfigError, InputError
 from drake_teleop.hardware.interface_config import FakeDriverConfig
 from drake_teleop.hardware.lcm_url import open_lcm
 from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
@@ -89,14 +90,17 @@ def run(args: argparse.Namespace) -> int:
         flush=True,
     )
     wall0 = time.perf_counter()
-    try:
-        while sim.get_context().get_time() < duration:
+    # A signal ends the current step (the monitor); the totals are printed either way.
+    with interrupt.graceful_signals("fake-panda-driver"):
+        sim.set_monitor(interrupt.simulator_monitor(diagram))
+        while sim.get_context().get_time() < duration and not interrupt.requested():
             sim.AdvanceTo(min(sim.get_context().get_time() + 1.0, duration))
-    except KeyboardInterrupt:
-        pass
-    counts = arm.counts(sim.get_context())
-    print(
-        f"simulated {sim.get_context().get_time():.2f} s in {time.perf_counter() - wall0:.2f} s; "
-        f"commands received {counts['received']}, rejected {counts['rejected']}"
-    )
-    return 0
+        counts = arm.counts(sim.get_context())
+        stopped = f", stopped by {interrupt.reason()}" if interrupt.requested() else ""
+        print(
+            f"simulated {sim.get_context().get_time():.2f} s in "
+            f"{time.perf_counter() - wall0:.2f} s; commands received {counts['received']}, "
+            f"rejected {counts['rejected']}{stopped}",
+            flush=True,
+        )
+        return EXIT_INTERRUPTED if interrupt.requested() else EXIT_OK

@@ -4,7 +4,10 @@
 lists them all without importing any; only the chosen command's module is imported. That
 module defines ``add_arguments(parser)``, ``run(args) -> int`` and optionally ``EPILOG``.
 Bad input (an :class:`~drake_teleop.common.errors.InputError` from a command, or an option
-argparse rejects) is one line on stderr and exit status 2, never a traceback.
+argparse rejects) is one line on stderr and exit status 2, never a traceback. SIGINT or
+SIGTERM stops any command with exit status 130 and a line naming the signal: the commands
+that have work to save take the signals over while they run
+(:func:`~drake_teleop.common.interrupt.graceful_signals`), the others stop where they are.
 """
 
 from __future__ import annotations
@@ -14,7 +17,9 @@ import importlib
 import sys
 from typing import NamedTuple
 
+from drake_teleop.common import interrupt
 from drake_teleop.common.errors import (
+    EXIT_INTERRUPTED,
     EXIT_USAGE,
     InputError,
 )
@@ -81,10 +86,22 @@ class _Parser(argparse.ArgumentParser):
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    try:
+        # From the first import on: a signal while the command's module loads stops too.
+        with interrupt.immediate_signals():
+            return _main(argv, chosen)
+    except KeyboardInterrupt as e:  # a signal outside a command's graceful block
+        name = str(e) or "SIGINT"
+        prog = f"drake-teleop {chosen}" if chosen else "drake-teleop"
+        print(f"\n{prog}: {name}: stopped", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv: list[str], chosen: str | None) -> int:
     parser = _Parser(prog="drake-teleop", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     # The top-level parser has no options but --help: the first other word is the command.
-    chosen = next((a for a in argv if not a.startswith("-")), None)
     module = None
     for name, command in COMMANDS.items():
         command_parser = sub.add_parser(name, help=command.help, description=command.help)

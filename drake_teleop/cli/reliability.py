@@ -7,6 +7,8 @@ import os
 from pathlib import Path
 
 from drake_teleop.cli._output import prepare_out_dir
+from drake_teleop.common import interrupt
+from drake_teleop.common.errors import EXIT_INTERRUPTED, EXIT_OK
 from drake_teleop.studies.reliability import run_study
 
 
@@ -32,7 +34,9 @@ def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     out = prepare_out_dir(args.out, args.force, command="reliability")
     print(f"reliability study{' (quick)' if args.quick else ''} -> {out}")
-    results = run_study(out, quick=args.quick)
-    print((out / "RELIABILITY.md").read_text())
-    print(f"wrote {out / 'RELIABILITY.md'} in {results['total_wall_s'] / 60:.1f} min")
-    return 0
+    # The handlers stay while the outputs are written: a second Ctrl-C exits at once.
+    with interrupt.graceful_signals("reliability"):
+        results = run_study(out, quick=args.quick)
+        print((out / "RELIABILITY.md").read_text())
+        print(f"wrote {out / 'RELIABILITY.md'} in {results['total_wall_s'] / 60:.1f} min")
+        return EXIT_OK if results["complete"] else EXIT_INTERRUPTED

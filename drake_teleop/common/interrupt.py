@@ -19,7 +19,9 @@ from collections.abc import Iterator
 from drake_teleop.common.errors import EXIT_INTERRUPTED
 
 __all__ = [
+    "Interrupted",
     "graceful_signals",
+    "immediate_signals",
     "raise_if_requested",
     "requested",
     "reset",
@@ -79,6 +81,34 @@ def graceful_signals(command: str) -> Iterator[None]:
         )
 
     reset()
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGTERM (or SIGINT) outside :func:`graceful_signals`: the command stops where it is."""
+
+
+@contextlib.contextmanager
+def immediate_signals() -> Iterator[None]:
+    """SIGINT and SIGTERM raise :class:`Interrupted` (naming the signal) for the block.
+
+    What every command runs under (:func:`drake_teleop.cli.main.main` turns it into one
+    line and exit status 130): a command with nothing to save stops at once, where Python's
+    default would be a ``KeyboardInterrupt`` traceback (SIGINT) or a silent kill (SIGTERM).
+    A :func:`graceful_signals` block inside takes the signals over while it runs.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Interrupted(signal.Signals(signum).name)
+
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
