@@ -1,0 +1,356 @@
+"""The shipped task files: the valve scenes as tasks (the same scene, field for field), what
+the valve runner refuses of a task (one line naming the field), and a user's own model
+files (the manual's example, run from a folder outside the package)."""
+
+import dataclasses
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+
+from drake_teleop.cli import main as cli
+from drake_teleop.tasks.schema import TASK_DIR, TaskError, load_task, task_names
+from drake_teleop.tasks.schema.model_files import inspect_model
+from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve.scene.config import SceneError
+from drake_teleop.tasks.valve.scene.task_scene import scene_from_task, task_from_scene
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: Each shipped valve scene and the task file that describes it.
+PAIRS = [
+    ("default", "valve"),
+    ("large", "valve_large"),
+    ("viapoint", "valve_viapoint"),
+    ("moving", "valve_moving"),
+    ("moving_local", "valve_moving_local"),
+]
+
+
+def test_every_shipped_task_is_listed():
+    assert set(task_names()) >= {task for _, task in PAIRS}
+    assert all((TASK_DIR / f"{task}.yaml").is_file() for _, task in PAIRS)
+
+
+@pytest.mark.parametrize(("scene_name", "task_name"), PAIRS)
+def test_task_file_is_the_scene_field_for_field(scene_name, task_name):
+    old = valve_scene.load_scene(scene_name)
+    new = valve_scene.load_scene(task_name)
+    assert new.name == task_name
+    assert dataclasses.replace(new, name=old.name) == old
+    # Every field, spelled out: the dataclass comparison above is not vacuous.
+    assert dataclasses.asdict(dataclasses.replace(new, name=old.name)) == dataclasses.asdict(old)
+    # The same file given by path, and the task the converter writes for the scene.
+    assert valve_scene.load_scene(TASK_DIR / f"{task_name}.yaml") == new
+    assert load_task(task_name) == task_from_scene(old, name=task_name)
+
+
+@pytest.mark.parametrize("scene_name", [s for s, _ in PAIRS])
+def test_scene_round_trips_through_a_task(scene_name):
+    scene = valve_scene.load_scene(scene_name)
+    assert scene_from_task(task_from_scene(scene)) == scene
+
+
+def test_a_scene_with_other_valve_settings_round_trips():
+    scene = valve_scene.load_scene("default")
+    scene.valve.friction_torque = 0.5
+    scene.fit_points = "axis_and_handle_ends"
+    scene.turn_deg = 60.0
+    scene.pregrasp_distance = 0.12
+    task = task_from_scene(scene)
+    assert task.valve is not None and task.valve.params.friction_torque == 0.5
+    assert scene_from_task(task) == scene
+
+
+def _valve_data() -> dict:
+    return yaml.safe_load((TASK_DIR / "valve.yaml").read_text())
+
+
+def _valve_moving_data() -> dict:
+    return yaml.safe_load((TASK_DIR / "valve_moving.yaml").read_text())
+
+
+def _swap_plan(d):
+    d["plan"][1], d["plan"][2] = d["plan"][2], d["plan"][1]
+
+
+def _add_object(d):
+    d["local"]["objects"].append(
+        {"name": "mug", "model": {"kind": "cylinder", "size": [0.04, 0.1], "mass_kg": 0.3},
+         "pose": {"xyz": [0.4, 0.3, 0.05], "rpy_deg": [0, 0, 0]}, "kind": "free"}
+    )  # fmt: skip
+
+
+def _add_frame(d):
+    d["local"]["frames"] = [{"name": "top", "object": "block"}]
+    d["remote"]["frames"] = [{"name": "top", "object": "block"}]
+
+
+def _set_at(path, value):
+    def change(d):
+        for k in path[:-1]:
+            d = d[k]
+        d[path[-1]] = value
+
+    return change
+
+
+def _extra_local_valve(d):
+    valve = dict(d["local"]["objects"][1], name="valve4")
+    d["local"]["objects"].append(valve)
+
+
+def _via_first(d):
+    d["plan"].insert(0, {"step": "via", "local": [0.4, 0, 0.5], "remote": [0.4, 0, 0.5]})
+
+
+RUNNER_CASES = [
+    (
+        "another object",
+        _valve_data,
+        _add_object,
+        "local.objects[5]: the valve runner runs a block (a box) with valves on it; 'mug'",
+    ),
+    (
+        "frames of its own",
+        _valve_data,
+        _add_frame,
+        "local.frames[0]: the valve runner fits the mapping on the valves' grasp frames",
+    ),
+    (
+        "grasp before reaching",
+        _valve_data,
+        _swap_plan,
+        "plan[1]: the valve runner runs, per valve, reach (pre-grasp), reach, grasp",
+    ),
+    (
+        "two turn angles",
+        _valve_data,
+        _set_at(["plan", 9, "degrees"], 45.0),
+        "plan[9].degrees: the valve runner turns every valve by one angle (90.0)",
+    ),
+    (
+        "a sideways pre-grasp",
+        _valve_data,
+        _set_at(["plan", 0, "offset"], [0.05, 0.0, -0.1]),
+        "plan[0].offset: the valve runner starts each valve at a pre-grasp",
+    ),
+    (
+        "a retreat of another length",
+        _valve_data,
+        _set_at(["plan", 5, "offset"], [0.0, 0.0, -0.2]),
+        "plan[5]: the valve runner runs, per valve",
+    ),
+    (
+        "a wait",
+        _valve_data,
+        _set_at(["plan", 4], {"step": "wait", "duration_s": 1.0}),
+        "plan[4].step: the valve runner has no wait step",
+    ),
+    (
+        "a via before the first valve",
+        _valve_data,
+        _via_first,
+        "plan[0]: the valve runner passes via-points after a valve's retreat",
+    ),
+    (
+        "an unturned valve",
+        _valve_data,
+        lambda d: d.__setitem__("plan", d["plan"][:18]),
+        "plan: the valve runner turns every valve; the plan leaves ['valve3'] unturned",
+    ),
+    (
+        "a steps short",
+        _valve_data,
+        lambda d: d["plan"].pop(),
+        "plan: the valve runner expects 24 steps for 4 valves; got 23",
+    ),
+    (
+        "another success angle",
+        _valve_data,
+        _set_at(["success", 0, "at_least_deg"], 60.0),
+        "success[0]: the valve runner counts a trial a success when every remote valve",
+    ),
+    (
+        "a missing success check",
+        _valve_data,
+        lambda d: d["success"].pop(),
+        "success: the valve runner counts every remote valve; a turned check is missing",
+    ),
+    (
+        "a valve on one side",
+        _valve_data,
+        _extra_local_valve,
+        "local.objects: the valves ['valve4'] have no namesake on the remote side",
+    ),
+    (
+        "a valve off the block",
+        _valve_data,
+        _set_at(["local", "objects", 1, "parent"], ""),
+        "local.objects[1].parent: the valve runner mounts every valve on the block 'block'",
+    ),
+    (
+        "a free block",
+        _valve_data,
+        _set_at(["local", "objects", 0, "kind"], "free"),
+        "local.objects[0].model.mass_kg: a free object needs a mass",
+    ),
+    (
+        "a coloured block",
+        _valve_data,
+        _set_at(["local", "objects", 0, "model", "colour"], [1, 0, 0, 1]),
+        "local.objects[0].model.colour: the valve runner takes no colour for the block",
+    ),
+    (
+        "a lifting event",
+        _valve_moving_data,
+        _set_at(["events", 0, "move", "xyz"], [0.0, 0.0, 0.05]),
+        "events[0].move: the valve runner moves a block in its horizontal plane only",
+    ),
+    (
+        "a grasp out of reach",
+        _valve_data,
+        _set_at(["remote", "objects", 0, "pose", "xyz"], [1.5, 0.0, 0.17]),
+        "remote valve 0: grasp point",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("data", "change", "fragment"), [c[1:] for c in RUNNER_CASES], ids=[c[0] for c in RUNNER_CASES]
+)
+def test_valve_runner_refuses(tmp_path, data, change, fragment):
+    d = data()
+    change(d)
+    path = tmp_path / "task.yaml"
+    path.write_text(yaml.safe_dump(d, sort_keys=False))
+    with pytest.raises(SceneError) as e:
+        valve_scene.load_scene(path)
+    msg = str(e.value)
+    assert "\n" not in msg and msg.startswith(f"{path}: "), msg
+    assert fragment in msg, (fragment, msg)
+
+
+def test_unknown_name_lists_scenes_and_tasks():
+    with pytest.raises(
+        SceneError, match=r"unknown valve scene 'nope'; shipped scenes: .*shipped tasks: .*'valve'"
+    ):
+        valve_scene.load_scene("nope")
+
+
+def test_the_valve_command_refuses_a_bad_task_in_one_line(tmp_path, capsys):
+    d = _valve_data()
+    _swap_plan(d)
+    path = tmp_path / "task.yaml"
+    path.write_text(yaml.safe_dump(d, sort_keys=False))
+    out = tmp_path / "run"
+    capsys.readouterr()
+    rc = cli.main(["valve", "--scene", str(path), "--out", str(out), "--no-plots"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2, err
+    assert len(err.splitlines()) == 1 and "plan[1]:" in err and "Traceback" not in err, err
+    assert not out.exists()
+
+
+# The manual's example of a user's own model: docs/tasks.md's code blocks, written into a
+# folder outside the package and loaded from there.
+_BLOCK = re.compile(r"^```(\w+) title=\"([^\"]+)\"\n(.*?)^```", re.S | re.M)
+
+
+def _manual_example(folder: Path) -> Path:
+    text = (ROOT / "docs" / "tasks.md").read_text()
+    files = {name: body for _, name, body in _BLOCK.findall(text)}
+    assert {"my_task/pick_part.yaml", "my_task/models/part.sdf", "my_task/models/part.obj"} <= set(
+        files
+    ), sorted(files)
+    for name, body in files.items():
+        p = folder / name
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(body)
+    return folder / "my_task" / "pick_part.yaml"
+
+
+def test_the_manuals_own_model_example_loads(tmp_path, monkeypatch):
+    path = _manual_example(tmp_path)
+    monkeypatch.chdir(tmp_path)  # relative paths start from the task file, not from here
+    task = load_task(path)
+    part = next(o for o in task.remote.objects if o.name == "part")
+    assert part.model.kind == "file" and part.kind == "free"
+    info = inspect_model(part.model.path, "remote.objects[1].model", path.parent, free=True)
+    assert info.bodies == ["part"] and info.collision_geometries >= 1
+    assert info.masses_kg["part"] == pytest.approx(0.12)
+    assert "grip" in info.frames
+    # The valve runner cannot run it, and says so in one line.
+    with pytest.raises(SceneError, match=r"objects\[\d\]: the valve runner runs a block"):
+        valve_scene.load_scene(path)
+
+
+def _edit(path: Path, old: str, new: str) -> None:
+    text = path.read_text()
+    assert old in text, old
+    path.write_text(text.replace(old, new))
+
+
+def test_a_missing_model_file(tmp_path):
+    path = _manual_example(tmp_path)
+    (path.parent / "models" / "part.sdf").unlink()
+    with pytest.raises(
+        TaskError, match=r"local\.objects\[1\]\.model\.path: no model file at .*part\.sdf"
+    ):
+        load_task(path)
+
+
+def test_a_missing_mesh(tmp_path):
+    path = _manual_example(tmp_path)
+    (path.parent / "models" / "part.obj").unlink()
+    with pytest.raises(TaskError) as e:
+        load_task(path)
+    msg = str(e.value)
+    assert "\n" not in msg and "local.objects[1].model.path: Drake cannot load" in msg, msg
+    assert "part.obj" in msg
+
+
+def test_a_model_without_inertia(tmp_path):
+    path = _manual_example(tmp_path)
+    sdf = path.parent / "models" / "part.sdf"
+    text = sdf.read_text()
+    sdf.write_text(re.sub(r"<inertial>.*?</inertial>", "", text, flags=re.S))
+    with pytest.raises(TaskError) as e:
+        load_task(path)
+    msg = str(e.value)
+    assert "local.objects[1].model.path:" in msg and "link 'part' has no <inertial>" in msg, msg
+
+
+def test_a_frame_the_model_lacks(tmp_path):
+    path = _manual_example(tmp_path)
+    _edit(path, "model_frame: grip", "model_frame: handle")
+    with pytest.raises(TaskError) as e:
+        load_task(path)
+    msg = str(e.value)
+    assert "local.frames[0].model_frame: no frame 'handle' in" in msg, msg
+    assert "'grip'" in msg  # the frames it has
+
+
+def test_a_model_without_collision_geometry(tmp_path):
+    path = _manual_example(tmp_path)
+    sdf = path.parent / "models" / "part.sdf"
+    sdf.write_text(re.sub(r"<collision.*?</collision>", "", sdf.read_text(), flags=re.S))
+    with pytest.raises(TaskError, match=r"model\.path: .* has no collision geometry"):
+        load_task(path)
+
+
+def test_a_welded_fixture_needs_no_inertia(tmp_path):
+    path = _manual_example(tmp_path)
+    sdf = path.parent / "models" / "part.sdf"
+    sdf.write_text(re.sub(r"<inertial>.*?</inertial>", "", sdf.read_text(), flags=re.S))
+    path.write_text(path.read_text().replace("kind: free", "kind: welded"))
+    task = load_task(path)
+    assert all(o.kind == "welded" for side in (task.local, task.remote) for o in side.objects)
+
+
+def test_a_package_url_model():
+    from drake_teleop.world.valve_model import VALVE_SDF_URL
+
+    info = inspect_model(VALVE_SDF_URL, "x.model", None, free=False)
+    assert info.path.is_file() and info.bodies
