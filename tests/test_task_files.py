@@ -354,3 +354,14 @@ def test_a_package_url_model():
 
     info = inspect_model(VALVE_SDF_URL, "x.model", None, free=False)
     assert info.path.is_file() and info.bodies
+
+
+def test_a_scene_written_as_a_task_file_loads_back(tmp_path):
+    """The manual's recipe: ``yaml_dump_typed(task_from_scene(...))`` is a task file."""
+    from pydrake.common.yaml import yaml_dump_typed
+
+    scene = valve_scene.load_scene("viapoint")
+    path = tmp_path / "mine.yaml"
+    path.write_text(yaml_dump_typed(task_from_scene(scene, name="mine")))
+    assert load_task(path).name == "mine"
+    assert valve_scene.load_scene(path) == dataclasses.replace(scene, name="mine")

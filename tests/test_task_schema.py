@@ -156,6 +156,10 @@ def _both(change_local):
     return change
 
 
+def _overlapping_event(d):
+    d["events"].append(dict(d["events"][0], time_s=5.5))
+
+
 L = "local"
 CASES = [
     # (id, mutation, fragment the one-line message must hold)
@@ -367,7 +371,7 @@ CASES = [
     (
         "not_dropped with an object",
         _set(["success", 3, "object"], "cube"),
-        "success[3].object: an not_dropped check takes no object",
+        "success[3].object: a not_dropped check takes no object",
     ),
     (
         "event on a free object",
@@ -428,6 +432,16 @@ CASES = [
         "inf offset",
         _set(["plan", 0, "offset"], [0.0, 0.0, float("inf")]),
         "plan[0].offset[2]: must be a finite number",
+    ),
+    (
+        "overlapping events",
+        _overlapping_event,
+        "events[1].time_s: remote 'tray' is still moving by events[0] until 6 s; got 5.5 s",
+    ),
+    (
+        "at_frame with at_least_deg",
+        _set(["success", 0, "at_least_deg"], 5.0),
+        "success[0].at_least_deg: an at_frame check takes no at_least_deg",
     ),
 ]
 

@@ -272,7 +272,8 @@ def _check_success(task: TaskConfig) -> None:
         if s.side not in EVENT_SIDES:
             raise TaskError(f"{what}.side must be 'local' or 'remote'; got {s.side!r}")
         allowed, needed = _SUCCESS_FIELDS[s.check]
-        _check_fields(s, allowed, needed, _ALL_SUCCESS_FIELDS, what, f"an {s.check} check")
+        article = "an" if s.check[0] in "aeiou" else "a"
+        _check_fields(s, allowed, needed, _ALL_SUCCESS_FIELDS, what, f"{article} {s.check} check")
         objects, frames = _names(getattr(task, s.side))
         if s.object is not None and s.object not in objects:
             raise TaskError(f"{what}.object: no object {s.object!r} on the {s.side} side")
@@ -282,7 +283,11 @@ def _check_success(task: TaskConfig) -> None:
             raise TaskError(f"{what}.object: {s.object!r} is not a valve (only valves turn)")
         for f in ("distance_m", "angle_deg", "at_least_deg"):
             v = getattr(s, f)
-            if v is not None and not (np.isfinite(v) and (v > 0 or f == "at_least_deg")):
+            if v is None:
+                continue
+            if f == "at_least_deg" and not np.isfinite(v):
+                raise TaskError(f"{what}.{f} must be a finite angle (degrees); got {v}")
+            if f != "at_least_deg" and not (np.isfinite(v) and v > 0):
                 raise TaskError(f"{what}.{f} must be a positive finite number; got {v}")
 
 
@@ -304,6 +309,17 @@ def _check_events(task: TaskConfig) -> None:
         if not (np.isfinite(e.duration_s) and e.duration_s > 0):
             raise TaskError(f"{what}.duration_s must be positive; got {e.duration_s}")
         check_pose(e.move, f"{what}.move")
+    # One object follows one move at a time: a move starting before the last one ended
+    # would leave its start pose undefined.
+    last: dict[tuple, tuple] = {}
+    for i, e in sorted(enumerate(task.events), key=lambda ie: ie[1].time_s):
+        key = (e.side, e.object)
+        if key in last and e.time_s < last[key][1]:
+            raise TaskError(
+                f"events[{i}].time_s: {e.side} {e.object!r} is still moving by "
+                f"events[{last[key][0]}] until {last[key][1]:g} s; got {e.time_s:g} s"
+            )
+        last[key] = (i, e.time_s + e.duration_s)
 
 
 def check_task(task: TaskConfig, base: Path | None = None) -> None:
