@@ -6,6 +6,7 @@ import dataclasses
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -365,3 +366,78 @@ def test_a_scene_written_as_a_task_file_loads_back(tmp_path):
     path.write_text(yaml_dump_typed(task_from_scene(scene, name="mine")))
     assert load_task(path).name == "mine"
     assert valve_scene.load_scene(path) == dataclasses.replace(scene, name="mine")
+
+
+@pytest.mark.parametrize(("scene_name", "task_name"), PAIRS)
+def test_fit_data_of_a_valve_task_is_the_scenes_to_the_bit(scene_name, task_name):
+    """The general frame geometry (objects, parents, the valves' grasp frames, via steps)
+    gives the valve runner's own fit data, bit for bit."""
+    from drake_teleop.tasks.schema.geometry import fit_frames, fit_poses
+    from drake_teleop.tasks.valve.scene.geometry import fit_poses as scene_fit_poses
+
+    task = load_task(task_name)
+    assert fit_frames(task) == [f"valve{i}.grasp" for i in range(4)]
+    for a, b in zip(
+        scene_fit_poses(valve_scene.load_scene(scene_name)), fit_poses(task), strict=True
+    ):
+        assert np.array_equal(a.positions, b.positions)
+        assert np.array_equal(a.quaternions, b.quaternions)
+        assert np.array_equal(a.orientation_weights, b.orientation_weights)
+
+
+def test_frames_of_the_manuals_example(tmp_path):
+    from drake_teleop.tasks.schema.geometry import fit_frames, fit_poses, frame_transforms
+
+    path = _manual_example(tmp_path)
+    task = load_task(path)
+    assert fit_frames(task) == ["part_grasp", "tray_drop", "part_on_tray"]
+    local, remote = fit_poses(task, base=path.parent)
+    # The grasp frame is the SDF's <frame name="grip">, 4 cm above the part's centre.
+    np.testing.assert_allclose(local.positions[0], [0.5, 0.15, 0.18], atol=1e-12)
+    np.testing.assert_allclose(remote.positions[0], [0.48, 0.2, 0.20], atol=1e-12)
+    # The remote tray: on the table turned 15 degrees, itself at [0.05, -0.2] on it.
+    X = frame_transforms(task, "remote", path.parent)["tray_drop"]
+    c, s = np.cos(np.radians(15)), np.sin(np.radians(15))
+    p_table = np.array([0.55, 0.05, 0.10])
+    want = p_table + np.array([c * 0.05 + s * 0.2, s * 0.05 - c * 0.2, 0.03 + 0.09])
+    np.testing.assert_allclose(X.translation(), want, atol=1e-12)
+    # The grasp frame points down (rpy 180 about x): its z is the world's -z.
+    np.testing.assert_allclose(X.rotation().matrix()[:, 2], [0, 0, -1], atol=1e-12)
+
+
+def test_success_predicates_on_given_poses(tmp_path):
+    from pydrake.math import RigidTransform, RollPitchYaw
+
+    from drake_teleop.tasks.schema.geometry import frame_transforms
+    from drake_teleop.tasks.schema.success import evaluate_success
+
+    path = _manual_example(tmp_path)
+    task = load_task(path)
+    verdict = {r["check"]: r for r in evaluate_success(task, {}, base=path.parent)}
+    assert not verdict["at_frame"]["ok"] and verdict["at_frame"]["distance_m"] > 0.1
+    assert verdict["upright"]["ok"] and verdict["not_dropped"]["ok"]
+    target = frame_transforms(task, "remote", path.parent)["part_on_tray"]
+    placed = {"remote": {"part": target}}
+    assert all(r["ok"] for r in evaluate_success(task, placed, base=path.parent))
+    off = RigidTransform(target.rotation(), target.translation() + [0.02, 0.0, 0.0])
+    r = evaluate_success(task, {"remote": {"part": off}}, base=path.parent)[0]
+    assert not r["ok"] and r["distance_m"] == pytest.approx(0.02)
+    tilted = target.multiply(RigidTransform(RollPitchYaw(np.radians([20.0, 0, 0])), [0, 0, 0]))
+    by = {
+        r["check"]: r
+        for r in evaluate_success(task, {"remote": {"part": tilted}}, base=path.parent)
+    }
+    assert not by["upright"]["ok"] and by["upright"]["angle_deg"] == pytest.approx(20.0)
+    assert not by["at_frame"]["ok"] and by["at_frame"]["angle_deg"] == pytest.approx(20.0)
+    fallen = RigidTransform(target.rotation(), [0.6, 0.6, 0.0])
+    by = {
+        r["check"]: r
+        for r in evaluate_success(task, {"remote": {"part": fallen}}, base=path.parent)
+    }
+    assert not by["not_dropped"]["ok"] and by["not_dropped"]["drop_m"] == pytest.approx(0.16)
+    # A valve task: turned at least 85 degrees, each valve.
+    valve = load_task("valve")
+    turned = {"remote": {f"valve{i}": 90.0 for i in range(4)}}
+    assert all(r["ok"] for r in evaluate_success(valve, {}, turned))
+    turned["remote"]["valve2"] = 80.0
+    assert [r["ok"] for r in evaluate_success(valve, {}, turned)] == [True, True, False, True]

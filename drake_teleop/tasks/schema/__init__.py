@@ -4,8 +4,12 @@ A task file (YAML) has a ``name``, the two sides ``local`` and ``remote`` (each 
 ``base``, its ``objects`` and the ``frames`` on them), and the shared ``plan``, ``success``
 and ``events`` (:class:`~drake_teleop.tasks.schema.config.TaskConfig`). The shipped tasks
 are in ``drake_teleop/tasks/files/``. Runners convert a task into what they run (the valve
-runner: :func:`drake_teleop.tasks.valve.task_scene.scene_from_task`), refusing what they
-cannot do.
+runner: :func:`drake_teleop.tasks.valve.scene.task_scene.scene_from_task`), refusing what
+they cannot do.
+
+The schema is in :mod:`.config`, the checks in :mod:`.checks` (model files: parsed by Drake
+in :mod:`.model_files`), where the objects and frames are and the mapping's fit data in
+:mod:`.geometry`, and the success predicates judged on given poses in :mod:`.success`.
 """
 
 import os

@@ -30,6 +30,9 @@ class ModelInfo:
         bodies: the names of its bodies.
         collision_geometries: how many collision geometries its bodies have.
         masses_kg: each body's mass, as Drake parsed it.
+        frame_poses: ``X_OM`` of each frame ``M`` of the model, in the model's frame ``O``
+            (SDFormat's ``__model__``, else the first body's frame) at the model's default
+            configuration (``RigidTransform`` values).
     """
 
     path: Path
@@ -37,6 +40,7 @@ class ModelInfo:
     bodies: list
     collision_geometries: int
     masses_kg: dict
+    frame_poses: dict
 
 
 def _package_map():
@@ -133,6 +137,19 @@ def inspect_model(path: str, what: str, base: Path | None, *, free: bool) -> Mod
             bodies.append(body.name())
             masses[body.name()] = body.default_mass()
             n_collision += len(plant.GetCollisionGeometriesForBody(body))
+    frame_poses = {}
+    if bodies:
+        plant.Finalize()
+        context = plant.CreateDefaultContext()
+        instance = instances[0]
+        if plant.HasFrameNamed("__model__", instance):
+            frame_O = plant.GetFrameByName("__model__", instance)
+        else:
+            frame_O = plant.get_body(plant.GetBodyIndices(instance)[0]).body_frame()
+        for instance in instances:
+            for i in plant.GetFrameIndices(instance):
+                frame = plant.get_frame(i)
+                frame_poses[frame.name()] = plant.CalcRelativeTransform(context, frame_O, frame)
     if free and n_collision == 0:
         raise TaskError(
             f"{what}.path: {full} has no collision geometry; a free object is grasped by "
@@ -143,4 +160,4 @@ def inspect_model(path: str, what: str, base: Path | None, *, free: bool) -> Mod
             f"{what}.path: {full} has {len(bodies)} bodies ({bodies}); a free object is one "
             "rigid body"
         )
-    return ModelInfo(full, frames, bodies, n_collision, masses)
+    return ModelInfo(full, frames, bodies, n_collision, masses, frame_poses)
