@@ -441,3 +441,102 @@ def test_success_predicates_on_given_poses(tmp_path):
     assert all(r["ok"] for r in evaluate_success(valve, {}, turned))
     turned["remote"]["valve2"] = 80.0
     assert [r["ok"] for r in evaluate_success(valve, {}, turned)] == [True, True, False, True]
+
+
+def _rest(task, side, base, seconds=0.5):
+    """Each placed object's ``X_WO`` at the start and after ``seconds`` of simulation (no
+    robot: the objects alone, 1 ms SAP steps as the bilateral diagram's plants)."""
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_teleop.tasks.schema.plant import TaskObjectsExtension
+
+    builder = DiagramBuilder()
+    config = MultibodyPlantConfig(time_step=1e-3, discrete_contact_approximation="sap")
+    plant, _ = AddMultibodyPlant(config, builder)
+    ext = TaskObjectsExtension(task, base)
+    ext.add_to_plant(side, plant, None)
+    plant.Finalize()
+    simulator = Simulator(builder.Build())
+    context = plant.GetMyContextFromRoot(simulator.get_mutable_context())
+    frames = ext.added[side].frames
+    X0 = {n: f.CalcPoseInWorld(context) for n, f in frames.items()}
+    simulator.AdvanceTo(seconds)
+    return ext.added[side], X0, {n: f.CalcPoseInWorld(context) for n, f in frames.items()}
+
+
+@pytest.mark.parametrize("side", ["local", "remote"])
+def test_the_manuals_part_rests_on_its_table(tmp_path, side):
+    from drake_teleop.tasks.schema.geometry import object_transforms
+    from drake_teleop.tasks.schema.success import evaluate_success
+
+    path = _manual_example(tmp_path)
+    task = load_task(path)
+    added, X0, X1 = _rest(task, side, path.parent)
+    assert set(added.bodies) == {"part"}  # the table and the tray are welded geometry
+    # Placed where the task says, its collision geometry from the OBJ holding it up.
+    start = object_transforms(task, side)["part"]
+    np.testing.assert_allclose(X0["part"].translation(), start.translation(), atol=1e-12)
+    assert np.linalg.norm(X1["part"].translation() - start.translation()) < 1e-3
+    task.success = [s for s in task.success if s.check != "at_frame"]
+    for s in task.success:
+        s.side = side
+    assert all(r["ok"] for r in evaluate_success(task, {side: X1}, base=path.parent))
+
+
+def test_free_primitives_rest_and_welded_ones_ride_on_them():
+    from drake_teleop.tasks.schema import load_task_text
+
+    text = """
+name: primitives
+local:
+  objects:
+    - {name: table, model: {kind: box, size: [0.6, 0.8, 0.04]}, pose: {xyz: [0.5, 0.0, 0.1]}}
+    - name: cube
+      model: {kind: box, size: [0.04, 0.04, 0.04], mass_kg: 0.1}
+      pose: {xyz: [0.45, 0.1, 0.14]}
+      kind: free
+    - name: can
+      model: {kind: cylinder, size: [0.03, 0.1], mass_kg: 0.2, colour: [0.8, 0.1, 0.1, 1.0]}
+      pose: {xyz: [0.55, -0.1, 0.17]}
+      kind: free
+    - name: ball
+      model: {kind: sphere, size: [0.025], mass_kg: 0.05}
+      pose: {xyz: [0.6, 0.2, 0.145]}
+      kind: free
+    - name: lid
+      model: {kind: cylinder, size: [0.02, 0.01]}
+      parent: can
+      pose: {xyz: [0.0, 0.0, 0.055]}
+remote: {}
+"""
+    task = load_task_text(text, "primitives.yaml")
+    added, X0, X1 = _rest(task, "local", None)
+    assert set(added.bodies) == {"cube", "can", "ball"}
+    for name in ("cube", "can", "ball"):
+        # Resting: sunk by at most the point contact's few millimetres, still upright.
+        assert np.linalg.norm(X1[name].translation() - X0[name].translation()) < 3e-3, name
+        assert X1[name].rotation().matrix()[2, 2] > np.cos(np.radians(1.0)), name
+    # The lid is welded geometry on the can's body (it rides on the can).
+    from pydrake.geometry import SceneGraph
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from drake_teleop.tasks.schema.plant import add_task_objects
+
+    plant, scene_graph = MultibodyPlant(0.0), SceneGraph()
+    plant.RegisterAsSourceForSceneGraph(scene_graph)
+    objs = add_task_objects(plant, task, "local")
+    assert len(plant.GetCollisionGeometriesForBody(objs.bodies["can"])) == 2
+
+
+def test_servoed_objects_are_not_placed_yet():
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from drake_teleop.tasks.schema.plant import add_task_objects
+
+    task = load_task("valve_moving")
+    with pytest.raises(
+        TaskError, match=r"remote\.objects\[0\]\.kind: servoed objects are not placed"
+    ):
+        add_task_objects(MultibodyPlant(0.001), task, "remote")

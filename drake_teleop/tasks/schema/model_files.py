@@ -16,7 +16,7 @@ from pathlib import Path
 from drake_teleop.common.config_io import one_line
 from drake_teleop.tasks.schema.config import TaskError
 
-__all__ = ["ModelInfo", "inspect_model", "resolve_model_path"]
+__all__ = ["ModelInfo", "inspect_model", "model_package_map", "resolve_model_path"]
 
 
 @dataclass
@@ -43,12 +43,13 @@ class ModelInfo:
     frame_poses: dict
 
 
-def _package_map():
+def model_package_map():
+    """A package map of the packages a model file's ``package://`` URL may name here (our
+    ``drake_teleop_models``; not Drake's remote ``drake_models``, which downloads)."""
     from pydrake.multibody.parsing import PackageMap
 
     from drake_teleop.common.models import add_model_package
 
-    # Without Drake's remote drake_models (it downloads on first use).
     package_map = PackageMap.MakeEmpty()
     add_model_package(package_map)
     return package_map
@@ -63,7 +64,7 @@ def resolve_model_path(path: str, what: str, base: Path | None) -> Path:
     """
     if path.startswith("package://"):
         name, _, rest = path[len("package://") :].partition("/")
-        package_map = _package_map()
+        package_map = model_package_map()
         if not package_map.Contains(name):
             raise TaskError(
                 f"{what}: unknown package {name!r} in {path!r}; known: "
@@ -123,7 +124,7 @@ def inspect_model(path: str, what: str, base: Path | None, *, free: bool) -> Mod
     scene_graph = SceneGraph()
     plant.RegisterAsSourceForSceneGraph(scene_graph)
     parser = Parser(plant)
-    parser.package_map().AddMap(_package_map())
+    parser.package_map().AddMap(model_package_map())
     try:
         instances = parser.AddModels(str(full))
     except Exception as e:  # Drake raises RuntimeError with the parser's diagnostics
