@@ -540,3 +540,78 @@ def test_servoed_objects_are_not_placed_yet():
         TaskError, match=r"remote\.objects\[0\]\.kind: servoed objects are not placed"
     ):
         add_task_objects(MultibodyPlant(0.001), task, "remote")
+
+
+def _goal_tuple(g):
+    return (
+        g.X_WE.GetAsMatrix4().tobytes(),
+        g.gripper_closed,
+        g.duration_s,
+        g.position_tolerance_m,
+        g.angle_tolerance_rad,
+        g.timeout_s,
+        g.hold_s,
+        g.valve,
+        g.label,
+    )
+
+
+@pytest.mark.parametrize("method", ["iterative", "direct"])
+@pytest.mark.parametrize(("scene_name", "task_name"), [p for p in PAIRS if "moving" not in p[0]])
+def test_plan_goals_of_a_valve_task_are_the_valve_script_to_the_bit(scene_name, task_name, method):
+    """The general plan semantics reproduce the valve runner's own operator script (its
+    targets, gripper, timings, tolerances and labels), for the learned methods and for
+    the direct baseline aiming at the remote frames."""
+    from pydrake.math import RigidTransform
+
+    from drake_teleop.tasks.operator_plan import plan_goals
+    from drake_teleop.tasks.valve import script
+
+    scene = valve_scene.load_scene(scene_name)
+    home = RigidTransform([0.3, 0.0, 0.5])
+    want = script.task_script(
+        script.operator_targets(method, scene),
+        scene,
+        speed_scale=1.1,
+        home_X_WE=home,
+        via_points=script.operator_via_points(method, scene),
+    )
+    got = plan_goals(load_task(task_name), method=method, speed_scale=1.1, home_X_WE=home)
+    assert [_goal_tuple(g) for g in got] == [_goal_tuple(g) for g in want]
+
+
+def test_plan_goals_of_the_manuals_pick_and_place(tmp_path):
+    from drake_teleop.tasks.operator_plan import plan_goals
+    from drake_teleop.tasks.schema.geometry import frame_transforms
+
+    path = _manual_example(tmp_path)
+    task = load_task(path)
+    goals = plan_goals(task, base=path.parent)
+    assert [g.label for g in goals] == [
+        "pregrasp", "approach", "close", "lift", "carry", "place", "open", "retreat",
+    ]  # fmt: skip
+    assert [g.gripper_closed for g in goals] == [False, False, True, True, True, True, False, False]
+    X = frame_transforms(task, "local", path.parent)
+    p = {g.label: g.X_WE.translation() for g in goals}
+    grasp, drop = X["part_grasp"].translation(), X["tray_drop"].translation()
+    # The grasp frame points down: backing off along its z is going up.
+    np.testing.assert_allclose(p["pregrasp"], grasp + [0, 0, 0.10], atol=1e-12)
+    np.testing.assert_allclose(p["lift"], grasp + [0, 0, 0.10], atol=1e-12)
+    np.testing.assert_allclose(p["carry"], drop + [0, 0, 0.05], atol=1e-12)
+    np.testing.assert_allclose(p["place"], drop, atol=1e-12)
+    np.testing.assert_allclose(p["retreat"], drop + [0, 0, 0.10], atol=1e-12)
+    # The direct baseline aims at the remote tray.
+    remote = frame_transforms(task, "remote", path.parent)["tray_drop"].translation()
+    direct = {
+        g.label: g.X_WE.translation() for g in plan_goals(task, method="direct", base=path.parent)
+    }
+    np.testing.assert_allclose(direct["place"], remote, atol=1e-12)
+
+
+def test_a_plan_that_does_not_start_with_a_reach_needs_a_home():
+    from drake_teleop.tasks.operator_plan import plan_goals
+
+    task = load_task("valve")
+    task.plan = task.plan[2:]
+    with pytest.raises(TaskError, match=r"plan\[0\]: a grasp step acts where the hand is"):
+        plan_goals(task)
