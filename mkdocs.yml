@@ -24,6 +24,7 @@ nav:
       - Link and safety: link.md
       - Drive it yourself: interactive.md
       - Studies at scale: sweep.md
+      - Recording datasets: recording.md
       - Configuration: configuration.md
       - Package layout: layout.md
   - Reports:

@@ -70,6 +70,10 @@ COMMANDS = {
         "drake_teleop.cli.robots",
         "list the shipped robots: name, joint count, reach, gripper",
     ),
+    "dataset": Command(
+        "drake_teleop.cli.dataset",
+        "a recorded LeRobot dataset (valve --record): episodes, lengths, success, features",
+    ),
     "reliability": Command(
         "drake_teleop.cli.reliability",
         "the loop under delay, loss and outages, and start-up far from the reference",

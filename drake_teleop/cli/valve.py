@@ -34,6 +34,7 @@ from drake_teleop.common.manifest import (
 from drake_teleop.common.plan import announce, check_plan
 from drake_teleop.hardware.options import add_interface_arguments
 from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.episodes import check_recording
 from drake_teleop.tasks.valve.experiment import (
     load_experiment,
     run_experiment,
@@ -41,6 +42,7 @@ from drake_teleop.tasks.valve.experiment import (
 from drake_teleop.tasks.valve.experiment_config import (
     OPTIONS,
     OutputConfig,
+    RecordConfig,
     ValveExperimentConfig,
     apply_options,
     dump_config,
@@ -152,6 +154,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "samples: the same results in less wall time on two free cores (simulated robots, "
         "the ideal operator, no --meshcat, no moving blocks)",
     )
+    parser.add_argument(
+        "--record",
+        action="store_true",
+        help="record every trial as an episode of a LeRobot dataset, dataset/ in the run "
+        "folder (needs the lerobot extra: pip install -e '.[lerobot]')",
+    )
+    parser.add_argument(
+        "--record-to",
+        metavar="DIR",
+        help="record into the LeRobot dataset in DIR instead (a new folder, or a dataset "
+        "with the same features and rate: appended to)",
+    )
+    parser.add_argument(
+        "--record-rate-hz",
+        type=float,
+        help="frames per simulated second of a recording (default: 30)",
+    )
+    parser.add_argument(
+        "--cameras",
+        choices=["none", "scene", "all"],  # recording_config.CAMERA_CHOICES
+        help="a recording's videos: none (default: rendering costs more than the "
+        "simulation), scene (a scene camera per side) or all (and a wrist camera on the "
+        "remote hand), 320 x 240, rendered with Drake's VTK engine",
+    )
     add_interface_arguments(parser)
     add_robot_arguments(parser, default="panda")
     add_link_arguments(parser)
@@ -175,8 +201,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="MANIFEST",
         help="rerun the run a manifest.json describes (its config, its scene as loaded and "
-        "its trials; only --out, --force, --no-plots, --meshcat and --parallel-sides of "
-        "this command line apply)",
+        "its trials; only --out, --force, --no-plots, --meshcat, --parallel-sides and the "
+        "--record options of this command line apply)",
     )
     # An option not given leaves its config field as the --config file (or the default)
     # has it; the defaults in the help texts are the config's. The shared options of
@@ -187,7 +213,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 #: Options a rerun takes from the current command line, not from the manifest.
-_RERUN_OWN_OPTIONS = ("out", "force", "no_plots", "meshcat", "parallel_sides")
+_RERUN_OWN_OPTIONS = (
+    "out",
+    "force",
+    "no_plots",
+    "meshcat",
+    "parallel_sides",
+    "record",
+    "record_to",
+    "record_rate_hz",
+    "cameras",
+)
 
 
 def _from_manifest(path: Path, given: dict):
@@ -221,6 +257,7 @@ def _from_manifest(path: Path, given: dict):
     # Where the rerun writes, and how fast it runs, are this command line's.
     config.output = OutputConfig(use_cache=config.output.use_cache)
     config.run.parallel_sides = False
+    config.record = RecordConfig()
     config = apply_options(config, {k: v for k, v in given.items() if k in _RERUN_OWN_OPTIONS})
     config.trials = len(trial_params)
     return config, scene, trial_params
@@ -249,6 +286,9 @@ def run(args: argparse.Namespace) -> int:
     if args.print_config:
         sys.stdout.write(dump_config(config))
         return EXIT_OK
+    # No lerobot, or a dataset to append to with other features: before anything is
+    # fitted or written.
+    check_recording(config, scene, robots, config.output.out or None)
     # The plan is checked before the trials' parameters are drawn (a list of --trials
     # entries) and before anything is written.
     n_trials = config.trials if trial_params is None else len(trial_params)

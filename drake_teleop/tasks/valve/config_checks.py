@@ -16,6 +16,7 @@ import re
 
 from drake_teleop.common.errors import ConfigError
 from drake_teleop.link.link_config import FEEDBACK_MODES
+from drake_teleop.recording.recording_config import check_record_config
 from drake_teleop.tasks.valve.experiment_config import (
     ValveExperimentConfig,
     flag_of,
@@ -133,6 +134,16 @@ def validate_config(config: ValveExperimentConfig) -> None:
             check_fit_value(f"fit.{section}.{f.name}", f.name, getattr(settings, f.name))
     _check_link(config)
     _check_interfaces(config)
+    for name, problem in check_record_config(config.record):
+        raise config_error(f"record.{name}", problem)
+    if config.record.active and config.run.parallel_sides:
+        raise config_error(
+            "record.enabled", "not with --parallel-sides (the recorder reads both sides)"
+        )
+    if config.record.active and config.interfaces.any_lcm:
+        raise config_error(
+            "record.enabled", "not with robots over LCM (it records simulated robots only)"
+        )
 
 
 def _check_run(config: ValveExperimentConfig) -> None:

@@ -37,6 +37,11 @@ from drake_teleop.tasks.valve.config_checks import (
     config_error,
     validate_config,
 )
+from drake_teleop.tasks.valve.episodes import (
+    episode_metadata,
+    make_recording,
+    trial_extension,
+)
 from drake_teleop.tasks.valve.experiment_config import ValveExperimentConfig
 from drake_teleop.tasks.valve.metrics import (
     PAPER_TABLE_II,
@@ -164,6 +169,7 @@ class _Run:
     trials: int
     bar: object
     meshcat: object
+    recording: object = None
 
 
 def run_experiment(
@@ -184,8 +190,12 @@ def run_experiment(
     Writes ``summary.json``, ``logs/<method>_trial<k>.npz`` (the Drake logs and the
     derived arrays), ``fig6_<method>.png``, ``valve_angles.png``, ``operator_force.png``
     (``output.plots``) and, with ``output.meshcat``, ``replay_<method>.html``; every file
-    atomically. Each trial's metrics report its channels' packet counts and largest gap
-    and its ``mapping_faults``.
+    atomically. With ``record.enabled`` (or ``record.to``), each trial that runs to the
+    end is an episode of the LeRobot dataset ``dataset/`` (or ``record.to``), marked
+    with its success; a trial that raises or is stopped records none, and the dataset is
+    finalized however the run ends, so it loads with every finished episode.
+    Each trial's metrics report its channels' packet counts and largest gap and its
+    ``mapping_faults``.
 
     Trials are independent: one that raises is recorded (status ``failed``, its error and
     traceback) and the others go on. A stop request (:mod:`drake_teleop.common.interrupt`) ends the
@@ -234,46 +244,61 @@ def run_experiment(
         disable=not progress,
         dynamic_ncols=True,
     )
-    run = _Run(scene=scene, robots=robots, out=out, trials=trials, bar=bar, meshcat=mc)
+    recording = make_recording(config, out, robots, scene)
+    run = _Run(
+        scene=scene,
+        robots=robots,
+        out=out,
+        trials=trials,
+        bar=bar,
+        meshcat=mc,
+        recording=recording,
+    )
     t_start = time.perf_counter()
-    for method in methods:
-        for k in indices:
-            tp = trial_params[k]
-            record = {"method": method, "trial_index": k, "trial": dataclasses.asdict(tp)}
-            records.append(record)
-            if interrupt.requested():
-                record["status"] = "not_run"
-                continue
-            try:
-                result = _one_trial(config, run, method, k, tp)
-            except RobotInterfaceError:  # a robot over LCM failed: no later trial can run
-                bar.close()
-                raise
-            except KeyboardInterrupt:  # no handler installed (library use): stop all the same
-                record["status"] = "interrupted"
-                break
-            except Exception as e:  # one trial's failure must not end the experiment
-                record.update(
-                    status="failed", error=_one_line(e), **_save_traceback(out, method, k)
-                )
+    try:
+        for method in methods:
+            for k in indices:
+                tp = trial_params[k]
+                record = {"method": method, "trial_index": k, "trial": dataclasses.asdict(tp)}
+                records.append(record)
+                if interrupt.requested():
+                    record["status"] = "not_run"
+                    continue
+                try:
+                    result = _one_trial(config, run, method, k, tp)
+                except RobotInterfaceError:  # a robot over LCM failed: no later trial can run
+                    bar.close()
+                    raise
+                except KeyboardInterrupt:  # no handler installed (library use): stop all the same
+                    record["status"] = "interrupted"
+                    break
+                except Exception as e:  # one trial's failure must not end the experiment
+                    record.update(
+                        status="failed", error=_one_line(e), **_save_traceback(out, method, k)
+                    )
+                    bar.update(1)
+                    continue
+                if result is None:  # stopped while fitting
+                    record["status"] = "interrupted"
+                    continue
+                metrics, arrays, mapping, log_path = result
+                record.update(status="ok" if metrics["complete"] else "interrupted", log=log_path)
+                if metrics["complete"]:
+                    per_method[method].append(metrics)
+                else:
+                    record["partial_metrics"] = metrics
+                if method not in first_arrays:
+                    first_arrays[method] = arrays
+                    mappings[method] = mapping
                 bar.update(1)
-                continue
-            if result is None:  # stopped while fitting
-                record["status"] = "interrupted"
-                continue
-            metrics, arrays, mapping, log_path = result
-            record.update(status="ok" if metrics["complete"] else "interrupted", log=log_path)
-            if metrics["complete"]:
-                per_method[method].append(metrics)
             else:
-                record["partial_metrics"] = metrics
-            if method not in first_arrays:
-                first_arrays[method] = arrays
-                mappings[method] = mapping
-            bar.update(1)
-        else:
-            continue
-        break  # a KeyboardInterrupt above
+                continue
+            break  # a KeyboardInterrupt above
+    finally:
+        # However the loop ends, the dataset is finalized (LeRobot writes its parquet
+        # footers here): it loads with every episode saved so far.
+        if recording is not None:
+            recording.close()
     bar.close()
     seen = {(r["method"], r["trial_index"]) for r in records}
     for method in methods:  # after a KeyboardInterrupt: the trials never reached
@@ -339,19 +364,37 @@ def _one_trial(config: ValveExperimentConfig, run: _Run, method: str, k: int, tp
 
     if mc is not None:
         mc.Delete()
-    metrics, arrays, logs = run_trial(
-        run.scene,
-        method,
-        tp,
-        config,
-        robots=run.robots,
-        mapping=mapping,
-        fit_info=info,
-        meshcat=mc,
-        progress=prog,
-        replay_html=out / f"replay_{method}.html" if (mc is not None and k == 0) else None,
-    )
+    extensions = []
+    if run.recording is not None:
+        n_valves = config.scene.valves or len(sc.local.valves)
+        extensions.append(trial_extension(run.recording, method, sc, run.robots, n_valves))
+    try:
+        metrics, arrays, logs = run_trial(
+            run.scene,
+            method,
+            tp,
+            config,
+            robots=run.robots,
+            mapping=mapping,
+            fit_info=info,
+            meshcat=mc,
+            progress=prog,
+            replay_html=out / f"replay_{method}.html" if (mc is not None and k == 0) else None,
+            extensions=extensions,
+        )
+    except BaseException:  # a trial that raised is not an episode
+        if run.recording is not None:
+            run.recording.discard()
+        raise
     metrics["trial_index"] = k
+    if run.recording is not None:
+        # A trial stopped part-way is no episode; one that ran out is, with its success.
+        index = run.recording.end(
+            episode_metadata(config, method, k, tp, run.robots, metrics),
+            keep=metrics["complete"],
+            mapping=mapping,
+        )
+        metrics["episode_index"] = index
     log_path = out / "logs" / f"{method}_trial{k}.npz"
     savez_atomic(
         log_path,

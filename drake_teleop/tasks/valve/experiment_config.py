@@ -20,6 +20,7 @@ The tree (config paths)::
     link         channel, feedback, safety (the link layer's configs)
     interfaces   local, remote (InterfaceConfig), fake_driver
     output       out, force, plots, meshcat, use_cache
+    record       RecordConfig: enabled, to, rate_hz, cameras, width, height (a LeRobot dataset)
 """
 
 # No `from __future__ import annotations`: yaml_load_typed reads real annotations.
@@ -49,6 +50,7 @@ from drake_teleop.link.link_config import (
     SafetyConfig,
 )
 from drake_teleop.operators.camera_config import CameraOperatorParams
+from drake_teleop.recording.recording_config import RecordConfig
 from drake_teleop.tasks.valve.fits import METHODS
 from drake_teleop.tasks.valve.run_options import RunConfig
 from drake_teleop.tasks.valve.script import TaskScriptConfig
@@ -242,6 +244,8 @@ class ValveExperimentConfig:
         link: network, feedback and safety.
         interfaces: simulated robots or robots over LCM.
         output: the output folder and what goes in it.
+        record: whether the run is recorded as a LeRobot dataset, at what rate and with
+            which cameras.
     """
 
     scene: SceneChoiceConfig = field(default_factory=SceneChoiceConfig)
@@ -255,6 +259,7 @@ class ValveExperimentConfig:
     link: LinkConfig = field(default_factory=LinkConfig)
     interfaces: InterfacesConfig = field(default_factory=InterfacesConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
+    record: RecordConfig = field(default_factory=RecordConfig)
 
 
 def dump_config(config: ValveExperimentConfig) -> str:
@@ -391,6 +396,10 @@ OPTIONS: dict[str, Option] = {
     "burst": Option("--burst", ("link.channel.burst_length",)),
     "outage": Option("--outage", ("link.channel.outages",), _outages),
     "feedback": Option("--feedback", ("link.feedback.mode",)),
+    "record": Option("--record", ("record.enabled",)),
+    "record_to": Option("--record-to", ("record.to",), str),
+    "record_rate_hz": Option("--record-rate-hz", ("record.rate_hz",)),
+    "cameras": Option("--cameras", ("record.cameras",)),
 }
 
 _FLAGS = {path: o.flag for o in OPTIONS.values() for path in o.paths}

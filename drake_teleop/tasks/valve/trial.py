@@ -118,6 +118,8 @@ def run_trial(
     progress=None,
     replay_html: Path | None = None,
     config_hook=None,
+    extensions=(),
+    operator_factory=None,
 ):
     """One trial of one method.
 
@@ -145,6 +147,12 @@ def run_trial(
         config_hook: ``callable(config)`` that edits the trial's
             ``BilateralTeleopConfig`` before the diagram is built (e.g. another remote
             start).
+        extensions: more scene extensions for the diagram (e.g. a recording's,
+            :meth:`drake_teleop.recording.session.Recording.extension`).
+        operator_factory: ``callable(config)`` giving a ``make_operator`` (see
+            :func:`~drake_teleop.teleop.bilateral.MakeBilateralTeleopDiagram`) for the
+            trial's ``BilateralTeleopConfig``, instead of the scripted operator (e.g. a
+            recorded episode's playback, ``drake-teleop replay``).
 
     Returns:
         ``(metrics, arrays, logs)``: JSON-ready metrics, the arrays of
@@ -163,10 +171,12 @@ def run_trial(
         t0 = time.perf_counter()
         mapping, fit_info = fit_scene_mapping(cfg, method, sc)
         fit_info = {**fit_info, "fit_wall_s": time.perf_counter() - t0}
-    animation, extensions = None, []
+    # The replay recorder first: simulate() finds it there.
+    animation, extra, extensions = None, list(extensions), []
     if meshcat is not None:
         animation = MeshcatAnimation(frames_per_second=25)
         extensions.append(ReplayExtension(animation))
+    extensions += extra
     config, X_WE0 = make_config(sc, method, mapping, trial, robots=robots, run=cfg.run)
     camera = cfg.operator.kind == "camera"
     if camera and cfg.interfaces.any_lcm:
@@ -210,6 +220,8 @@ def run_trial(
         make_operator = camera_operator_factory(sc, goals, watched, trial, cfg.operator.camera)
         # Corrections and re-grasps take time the scripted plan does not budget.
         t_max = 3.0 * t_max
+    if operator_factory is not None:
+        make_operator = operator_factory(config)
     refit = None
     if sc.events and method != "direct":
         refit = valve_fits.online_refit(
@@ -220,7 +232,7 @@ def run_trial(
         return MakeBilateralTeleopDiagram(
             config,
             mapping,
-            script=None if camera else script,
+            script=None if make_operator is not None else script,
             meshcat=meshcat,
             extensions=extensions,
             refit=refit,

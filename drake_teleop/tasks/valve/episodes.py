@@ -1,0 +1,150 @@
+"""A valve run recorded as a LeRobot dataset: each trial's recording extension and its
+episode's metadata (:mod:`drake_teleop.recording` does the recording itself).
+
+:func:`trial_extension` makes the trial's recording extension
+(joint names for the state, each scene camera aimed at its side's valves, the wrist camera
+on the remote end effector); :func:`episode_metadata` is what the episode's line of the
+dataset's ``meta/drake_teleop_episodes.jsonl`` says about the trial.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from drake_teleop.recording.dataset import check_append, check_lerobot, check_new_folder
+from drake_teleop.recording.features import make_layout
+from drake_teleop.recording.session import MakeRecording, Recording
+from drake_teleop.tasks.valve.experiment_config import ValveExperimentConfig
+from drake_teleop.tasks.valve.scene.geometry import grasp_transforms
+
+__all__ = [
+    "check_recording",
+    "episode_metadata",
+    "expected_features",
+    "make_recording",
+    "task_text",
+    "trial_extension",
+]
+
+
+def expected_features(config: ValveExperimentConfig, scene, robots: dict) -> dict:
+    """The features a recording of this run has, without building a diagram: the signals
+    the bilateral diagram logs for these robots (both simulated), the remote valves of
+    ``scene`` and the cameras of ``config.record``. Each trial's built diagram must give
+    the same (the recording checks it at the trial's first frame)."""
+    sizes = {}
+    for side, robot in robots.items():
+        sizes[f"{side}_arm_state"] = 2 * len(robot.arm_joints)
+        sizes[f"{side}_ee_pose"] = 7
+        if robot.gripper != "none":
+            sizes[f"{side}_gripper_width"] = 1
+    sizes.update(
+        operator_wrench=6,
+        operator_hand_target=7,
+        gripper_command=1,
+        remote_reference_pose=7,
+        remote_reference_velocity=6,
+    )
+    for i in range(len(scene.remote.valves)):  # named as trial_setup.make_config names them
+        sizes[f"remote_valve{i}_state"] = 2
+    rec = config.record
+    layout = make_layout(
+        sizes,
+        joint_names={side: list(r.arm_joints) for side, r in robots.items()},
+        cameras=rec.camera_names,
+        image_shape=(rec.height, rec.width, 3),
+    )
+    return layout.features()
+
+
+def _target(config: ValveExperimentConfig, out) -> tuple[Path | None, str]:
+    if config.record.to:
+        return Path(config.record.to), "--record-to"
+    return (None if out is None else Path(out) / "dataset"), "--record"
+
+
+def check_recording(config: ValveExperimentConfig, scene, robots: dict, out=None) -> None:
+    """Refuses, in one line and before anything is fitted or written, a recording that
+    cannot be made: no lerobot package, a target folder that is neither new, empty nor a
+    dataset, or a dataset whose features or rate differ from this run's.
+
+    Args:
+        out: the run folder, when known (its ``dataset/`` is the target without
+            ``record.to``).
+    """
+    if not config.record.active:
+        return
+    check_lerobot()
+    root, option = _target(config, out)
+    if root is None:
+        return
+    features = expected_features(config, scene, robots)
+    check_new_folder(root, option=option)
+    if (root / "meta" / "info.json").is_file():
+        check_append(root, features, int(round(config.record.rate_hz)), option=option)
+
+
+def make_recording(config: ValveExperimentConfig, out, robots: dict, scene) -> Recording | None:
+    """The run's recording (``None`` without ``record.enabled`` or ``record.to``),
+    checked (:func:`check_recording`)."""
+    if not config.record.active:
+        return None
+    check_recording(config, scene, robots, out)
+    robot_type = f"{robots['local'].name}/{robots['remote'].name}"
+    return MakeRecording(
+        config.record,
+        out,
+        robot_type=robot_type,
+        features=expected_features(config, scene, robots),
+    )
+
+
+def task_text(method: str, n_valves: int) -> str:
+    """The episode's task (LeRobot's language instruction)."""
+    return f"turn {n_valves} valve(s) by a quarter turn each ({method} mapping)"
+
+
+def trial_extension(recording: Recording, method: str, sc, robots: dict, n_valves: int):
+    """The trial's recording extension (for ``run_trial``'s ``extensions``), on the
+    perturbed scene ``sc``."""
+    look_at = {
+        side: np.mean([X.translation() for X in grasp_transforms(sc, side)], axis=0)
+        for side in ("local", "remote")
+    }
+    return recording.extension(
+        task_text(method, n_valves),
+        joint_names={side: list(r.arm_joints) for side, r in robots.items()},
+        look_at=look_at,
+        wrist_frame=robots["remote"].end_effector_frame,
+    )
+
+
+def episode_metadata(
+    config: ValveExperimentConfig, method: str, k: int, trial, robots: dict, metrics: dict
+) -> dict:
+    """The episode's metadata: method, mapping (kind and fit settings), robots, seeds,
+    success (every remote valve turned), the trial's metrics and the link's settings."""
+    fit = {"iterative": config.fit.iterative, "nn": config.fit.nn}.get(method)
+    return {
+        "method": method,
+        "mapping": {
+            "kind": method,
+            "fit_settings": None if fit is None else dataclasses.asdict(fit),
+            "fit": metrics.get("fit"),
+        },
+        "robots": {side: r.name for side, r in robots.items()},
+        "scene": config.scene.name,
+        "seed": config.seed,
+        "trial_index": k,
+        "trial": dataclasses.asdict(trial),
+        "success": bool(metrics.get("all_remote_turned", False)),
+        "done": bool(metrics.get("done", False)),
+        "channel": dataclasses.asdict(config.link.channel),
+        "feedback": dataclasses.asdict(config.link.feedback),
+        "operator": config.operator.kind,
+        "record": dataclasses.asdict(config.record),
+        "metrics": metrics,
+    }
