@@ -392,14 +392,14 @@ def test_frames_of_the_manuals_example(tmp_path):
     task = load_task(path)
     assert fit_frames(task) == ["part_grasp", "tray_drop", "part_on_tray"]
     local, remote = fit_poses(task, base=path.parent)
-    # The grasp frame is the SDF's <frame name="grip">, 4 cm above the part's centre.
-    np.testing.assert_allclose(local.positions[0], [0.5, 0.15, 0.18], atol=1e-12)
-    np.testing.assert_allclose(remote.positions[0], [0.48, 0.2, 0.20], atol=1e-12)
+    # The grasp frame is the SDF's <frame name="grip">, 1.5 cm above the part's centre.
+    np.testing.assert_allclose(local.positions[0], [0.5, 0.15, 0.155], atol=1e-12)
+    np.testing.assert_allclose(remote.positions[0], [0.48, 0.2, 0.175], atol=1e-12)
     # The remote tray: on the table turned 15 degrees, itself at [0.05, -0.2] on it.
     X = frame_transforms(task, "remote", path.parent)["tray_drop"]
     c, s = np.cos(np.radians(15)), np.sin(np.radians(15))
     p_table = np.array([0.55, 0.05, 0.10])
-    want = p_table + np.array([c * 0.05 + s * 0.2, s * 0.05 - c * 0.2, 0.03 + 0.09])
+    want = p_table + np.array([c * 0.05 + s * 0.2, s * 0.05 - c * 0.2, 0.03 + 0.065])
     np.testing.assert_allclose(X.translation(), want, atol=1e-12)
     # The grasp frame points down (rpy 180 about x): its z is the world's -z.
     np.testing.assert_allclose(X.rotation().matrix()[:, 2], [0, 0, -1], atol=1e-12)
@@ -615,3 +615,33 @@ def test_a_plan_that_does_not_start_with_a_reach_needs_a_home():
     task.plan = task.plan[2:]
     with pytest.raises(TaskError, match=r"plan\[0\]: a grasp step acts where the hand is"):
         plan_goals(task)
+
+
+@pytest.mark.slow
+def test_a_pick_and_place_trial_of_the_manuals_example(tmp_path):
+    """The ideal operator picks the user's own part and the remote robot, through the
+    fitted mapping, puts its part on its tray (placed and turned elsewhere) within 1 cm
+    (about 30 s on the development machine)."""
+    from drake_teleop.tasks.pick_trial import run_task_trial
+
+    path = _manual_example(tmp_path)
+    r = run_task_trial(load_task(path), "iterative", base=path.parent)
+    assert r["operator_done"]
+    assert r["success"], r["checks"]
+    assert r["placement_error_m"] < 0.01 and r["placement_error_deg"] < 10.0
+    # The local part went onto the local tray too (the operator's own hand moved it).
+    local = {c["check"]: c for c in r["local_checks"]}
+    assert local["at_frame"]["distance_m"] < 0.02 and local["upright"]["ok"]
+
+
+def test_a_task_trial_refuses_events_and_bad_input(tmp_path, capsys):
+    from drake_teleop.tasks import pick_trial
+
+    with pytest.raises(TaskError, match="events: a task trial does not move servoed objects"):
+        pick_trial.run_task_trial(load_task("valve_moving"), "iterative")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nplan: [{step: fly}]\n")
+    capsys.readouterr()
+    assert pick_trial.main([str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "plan[0].step must be one of" in err, err
