@@ -310,6 +310,26 @@ def test_a_recorded_trial_loads_back_and_equals_the_logs(recorded, capsys):
     assert "1 episode(s)" in text and "direct" in text and "yes" in text
 
 
+@pytest.mark.slow
+def test_replay_follows_the_recording(recorded, capsys):
+    """drake-teleop replay re-simulates the recorded episode from its actions alone (the
+    hand target and gripper command at 15 Hz): within 1 mm RMS and 1 degree."""
+    from drake_teleop.tasks.valve.replay import replay_episode
+
+    _, out = recorded
+    report = replay_episode(out / "dataset", 0)
+    assert report.frames == len(_load(out / "dataset"))  # every recorded frame compared
+    assert report.remote_path_rms_m < 1e-3 and report.local_path_rms_m < 1e-3
+    assert report.valve_angle_error_deg["valve0"] < 1.0
+    recorded_angle, replayed_angle = report.final_valve_angles_deg["valve0"]
+    assert recorded_angle > 85 and abs(replayed_angle - recorded_angle) < 1.0
+    assert report.recorded_success and report.replayed_success
+    # The command line: the report, and a missing episode in one line.
+    assert cli.main(["replay", str(out / "dataset"), "--episode", "3"]) == 2
+    err = capsys.readouterr().err
+    assert "--episode 3" in err and len(err.strip().splitlines()) == 1
+
+
 def _start(args, tmp_path):
     env = {**os.environ, "DRAKE_TELEOP_CACHE": str(tmp_path / "cache"), "OMP_NUM_THREADS": "1"}
     return subprocess.Popen(

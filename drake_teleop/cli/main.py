@@ -74,6 +74,10 @@ COMMANDS = {
         "drake_teleop.cli.dataset",
         "a recorded LeRobot dataset (valve --record): episodes, lengths, success, features",
     ),
+    "replay": Command(
+        "drake_teleop.cli.replay",
+        "re-simulate a recorded episode from its actions and compare it with the recording",
+    ),
     "reliability": Command(
         "drake_teleop.cli.reliability",
         "the loop under delay, loss and outages, and start-up far from the reference",

@@ -13,11 +13,12 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.yaml import yaml_dump_typed
 
 from drake_teleop.recording.dataset import check_append, check_lerobot, check_new_folder
 from drake_teleop.recording.features import make_layout
 from drake_teleop.recording.session import MakeRecording, Recording
-from drake_teleop.tasks.valve.experiment_config import ValveExperimentConfig
+from drake_teleop.tasks.valve.experiment_config import ValveExperimentConfig, dump_config
 from drake_teleop.tasks.valve.scene.geometry import grasp_transforms
 
 __all__ = [
@@ -123,11 +124,25 @@ def trial_extension(recording: Recording, method: str, sc, robots: dict, n_valve
 
 
 def episode_metadata(
-    config: ValveExperimentConfig, method: str, k: int, trial, robots: dict, metrics: dict
+    config: ValveExperimentConfig,
+    method: str,
+    k: int,
+    trial,
+    robots: dict,
+    metrics: dict,
+    scene=None,
 ) -> dict:
     """The episode's metadata: method, mapping (kind and fit settings), robots, seeds,
-    success (every remote valve turned), the trial's metrics and the link's settings."""
+    success (every remote valve turned), the trial's metrics and the link's settings;
+    and, for ``drake-teleop replay``, the experiment's config, the nominal ``scene`` and
+    the robots as YAML (what rebuilds the trial)."""
     fit = {"iterative": config.fit.iterative, "nn": config.fit.nn}.get(method)
+    rebuild = {
+        "experiment_yaml": dump_config(config),
+        "robots_yaml": {side: yaml_dump_typed(r) for side, r in robots.items()},
+    }
+    if scene is not None:
+        rebuild["scene_yaml"] = yaml_dump_typed(scene)
     return {
         "method": method,
         "mapping": {
@@ -147,4 +162,5 @@ def episode_metadata(
         "operator": config.operator.kind,
         "record": dataclasses.asdict(config.record),
         "metrics": metrics,
+        **rebuild,
     }

@@ -390,7 +390,7 @@ def _one_trial(config: ValveExperimentConfig, run: _Run, method: str, k: int, tp
     if run.recording is not None:
         # A trial stopped part-way is no episode; one that ran out is, with its success.
         index = run.recording.end(
-            episode_metadata(config, method, k, tp, run.robots, metrics),
+            episode_metadata(config, method, k, tp, run.robots, metrics, run.scene),
             keep=metrics["complete"],
             mapping=mapping,
         )

@@ -1,0 +1,202 @@
+"""Replaying a recorded valve episode: the trial rebuilt from the episode's metadata
+(config, scene, robots, trial parameters and the fitted mapping beside the dataset), its
+operator replaced by the recorded actions (a
+:class:`~drake_teleop.recording.playback.PlaybackOperator`), and the outcome compared with
+the recording.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from drake_teleop.common.config_io import load_typed_text
+from drake_teleop.mappings import load_mapping
+from drake_teleop.recording.dataset import DatasetError, load_dataset, read_episode_metadata
+from drake_teleop.recording.features import ACTION, ENVIRONMENT_STATE, STATE
+from drake_teleop.recording.playback import HandTargetTrajectory, PlaybackOperator
+from drake_teleop.recording.recording_config import RecordConfig
+from drake_teleop.robots.robot_config import RobotConfig
+from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.experiment_config import OutputConfig, load_config
+from drake_teleop.tasks.valve.scene.config import ValveSceneConfig
+from drake_teleop.tasks.valve.trial import run_trial
+
+__all__ = ["ReplayReport", "episode_frames", "replay_episode"]
+
+_POSE = ("x", "y", "z", "qw", "qx", "qy", "qz")
+
+
+@dataclasses.dataclass
+class ReplayReport:
+    """How a replayed episode compares with its recording.
+
+    Attributes:
+        episode: the episode's index.
+        method: its mapping's kind.
+        frames: the recorded frames compared.
+        remote_path_rms_m: RMS over the frames of the remote end effector's position
+            error, replayed vs recorded (m).
+        remote_path_max_m: its largest value (m).
+        local_path_rms_m: the same for the local end effector (m).
+        valve_angle_error_deg: per task valve, the largest difference over the frames
+            between the replayed and the recorded angle (degrees).
+        final_valve_angles_deg: per task valve, ``[recorded, replayed]`` at the last frame.
+        recorded_success, replayed_success: every task valve turned (>= 85 degrees).
+        sim_time_s, wall_time_s: the replay's simulated and wall time.
+    """
+
+    episode: int
+    method: str
+    frames: int
+    remote_path_rms_m: float
+    remote_path_max_m: float
+    local_path_rms_m: float
+    valve_angle_error_deg: dict
+    final_valve_angles_deg: dict
+    recorded_success: bool
+    replayed_success: bool
+    sim_time_s: float
+    wall_time_s: float
+
+
+def episode_frames(ds, k: int) -> dict:
+    """Episode ``k``'s vectors as float64 arrays by element name group:
+    ``{"t": (N,), STATE: (N, n), ACTION: ..., ENVIRONMENT_STATE: ...}`` (no video decoded)."""
+    ep = ds.meta.episodes[k]
+    rows = ds.hf_dataset.select(range(ep["dataset_from_index"], ep["dataset_to_index"]))
+    rows = rows.with_format("numpy")
+    out = {"t": np.asarray(rows["timestamp"], float)}
+    for key in (STATE, ACTION, ENVIRONMENT_STATE):
+        if key in ds.features:
+            out[key] = np.stack(rows[key]).astype(float)
+    return out
+
+
+def _columns(ds, key: str, prefix: str, parts) -> list[int]:
+    names = list(ds.features[key]["names"])
+    try:
+        return [names.index(f"{prefix}.{p}" if p else prefix) for p in parts]
+    except ValueError:
+        raise DatasetError(
+            f"the dataset's {key} has no {prefix} (not recorded by drake-teleop valve?)"
+        ) from None
+
+
+def replay_episode(root: Path, k: int = 0, *, meshcat=None, progress=None) -> ReplayReport:
+    """Re-simulates episode ``k`` of the dataset at ``root`` from its recorded actions.
+
+    The trial is rebuilt as it was recorded (the experiment config, nominal scene and
+    robots of the episode's metadata, its trial parameters, its fitted mapping), with the
+    operator's hand target and gripper command played back from the recording instead of
+    the scripted operator; the result is compared with the recorded states.
+
+    Raises:
+        DatasetError: no such episode, or an episode without what a replay needs.
+    """
+    root = Path(root)
+    ds = load_dataset(root)
+    meta = {m["episode_index"]: m for m in read_episode_metadata(root)}
+    n = int(ds.meta.total_episodes)
+    if not 0 <= k < n:
+        raise DatasetError(f"--episode {k}: {root} has {n} episode(s), numbered from 0")
+    if k not in meta:
+        raise DatasetError(f"--episode {k}: {root} has no drake-teleop metadata for it")
+    m = meta[k]
+    for key in ("experiment_yaml", "scene_yaml", "robots_yaml", "mapping_file"):
+        if key not in m:
+            raise DatasetError(f"episode {k}: its metadata has no {key} (nothing to rebuild it)")
+    config = load_config(m["experiment_yaml"], f"episode {k}: experiment_yaml")
+    scene = load_typed_text(
+        ValveSceneConfig, m["scene_yaml"], f"episode {k}: scene_yaml", what="valve scene"
+    )
+    robots = {
+        side: load_typed_text(RobotConfig, text, f"episode {k}: robots_yaml.{side}", what="robot")
+        for side, text in m["robots_yaml"].items()
+    }
+    mapping = load_mapping(root / m["mapping_file"])
+    trial = valve_trials.TrialParams(**m["trial"])
+    # The recorded hand plays the operator's part: no plan to follow, nothing written.
+    config.operator.kind = "ideal"
+    config.output = OutputConfig(use_cache=False, plots=False)
+    config.record = RecordConfig()
+    config.run.parallel_sides = False
+
+    frames = episode_frames(ds, k)
+    t = frames["t"]
+    target = frames[ACTION][:, _columns(ds, ACTION, "operator_hand_target", _POSE)]
+    width = frames[ACTION][:, _columns(ds, ACTION, "gripper_command", [None])[0]]
+    trajectory = HandTargetTrajectory(t, target, width)
+    t_done = float(m["metrics"]["sim_time_s"])
+
+    def operator_factory(bilateral_config):
+        def make(builder, wiring):
+            op = PlaybackOperator(
+                wiring.robots["local"].end_effector_frame,
+                trajectory,
+                bilateral_config.operator,
+                t_done,
+            )
+            builder.AddSystem(op)
+            return op
+
+        return make
+
+    metrics, _, logs = run_trial(
+        scene,
+        m["method"],
+        trial,
+        config,
+        robots=robots,
+        mapping=mapping,
+        fit_info=m["mapping"].get("fit") or {},
+        meshcat=meshcat,
+        t_max=t_done,
+        progress=progress,
+        operator_factory=operator_factory,
+    )
+    return _compare(ds, m, k, frames, logs, metrics)
+
+
+def _logged_at(logs: dict, name: str, t: np.ndarray) -> np.ndarray:
+    """The logged signal ``name`` at the times ``t``, linear between its samples."""
+    tl, x = logs[f"{name}_t"], logs[name]
+    return np.column_stack([np.interp(t, tl, x[:, j]) for j in range(x.shape[1])])
+
+
+def _compare(ds, m: dict, k: int, frames: dict, logs: dict, metrics: dict) -> ReplayReport:
+    t = frames["t"]
+    # Frames past the replay's end (a replay that stopped early) are not compared.
+    t_end = min(float(logs["remote_ee_pose_t"][-1]), float(t[-1]))
+    keep = t <= t_end + 1e-9
+    t = t[keep]
+    errors = {}
+    for side in ("remote", "local"):
+        cols = _columns(ds, STATE, f"{side}_ee_pose", ("x", "y", "z"))
+        recorded = frames[STATE][keep][:, cols]
+        replayed = _logged_at(logs, f"{side}_ee_pose", t)[:, :3]
+        errors[side] = np.linalg.norm(replayed - recorded, axis=1)
+    valves = metrics["task_valves"]
+    angle_error, final = {}, {}
+    for i in valves:
+        col = _columns(ds, ENVIRONMENT_STATE, f"remote_valve{i}", ("angle",))[0]
+        recorded = np.rad2deg(frames[ENVIRONMENT_STATE][keep][:, col])
+        replayed = np.rad2deg(_logged_at(logs, f"remote_valve{i}_state", t)[:, 0])
+        angle_error[f"valve{i}"] = float(np.abs(replayed - recorded).max())
+        final[f"valve{i}"] = [float(recorded[-1]), float(replayed[-1])]
+    return ReplayReport(
+        episode=k,
+        method=m["method"],
+        frames=int(keep.sum()),
+        remote_path_rms_m=float(np.sqrt(np.mean(errors["remote"] ** 2))),
+        remote_path_max_m=float(errors["remote"].max()),
+        local_path_rms_m=float(np.sqrt(np.mean(errors["local"] ** 2))),
+        valve_angle_error_deg=angle_error,
+        final_valve_angles_deg=final,
+        recorded_success=bool(m.get("success")),
+        replayed_success=bool(metrics.get("all_remote_turned")),
+        sim_time_s=float(metrics["sim_time_s"]),
+        wall_time_s=float(metrics["wall_time_s"]),
+    )
