@@ -212,6 +212,22 @@ def test_bad_record_options_are_one_line(tmp_path, capsys, extra, words):
     assert not out.exists()
 
 
+def test_the_valve_command_imports_lerobot_only_to_record():
+    """Importing what a valve run without --record uses (the command, the experiment, the
+    recording's config, features, recorder and session) imports neither lerobot nor the
+    datasets library: those seconds are paid by recorded runs only."""
+    code = (
+        "import sys\n"
+        "import drake_teleop.cli.valve, drake_teleop.cli.dataset, drake_teleop.cli.replay\n"
+        "import drake_teleop.tasks.valve.experiment, drake_teleop.recording.session\n"
+        "bad = sorted({m.split('.')[0] for m in sys.modules} & {'lerobot', 'datasets'})\n"
+        "print(bad)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "[]"
+
+
 def test_dataset_info_of_a_folder_that_is_none_is_one_line(tmp_path, capsys):
     rc = cli.main(["dataset", "info", str(tmp_path)])
     err = capsys.readouterr().err
