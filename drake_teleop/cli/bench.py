@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 import sys
 import time
 
 from drake_teleop.cli._options import add_no_limits_argument, positive_int
 from drake_teleop.cli.main import main as cli_main
+from drake_teleop.common.machine import cpu_model
 from drake_teleop.common.plan import Plan, announce, check_plan
 from drake_teleop.mappings import IterativeMapping
 from drake_teleop.mappings import quaternion as quat
@@ -250,17 +250,6 @@ def _targets_met(rows: list[dict]) -> list[str]:
     return lines
 
 
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def run(args: argparse.Namespace) -> int:
     # --ns, --repeats, --train-repeats >= 1: checked while parsing (positive_int); their
     # sizes here, before any work.
@@ -268,7 +257,7 @@ def run(args: argparse.Namespace) -> int:
     announce(plan)
     load = os.getloadavg()
     print(
-        f"machine: {_cpu_model()}, {os.cpu_count()} CPUs, "
+        f"machine: {cpu_model()}, {os.cpu_count()} CPUs, "
         f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
     )
     rows = bench_iterative(args.ns, args.repeats, args.train_repeats)

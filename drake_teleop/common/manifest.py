@@ -25,6 +25,7 @@ from pathlib import Path
 
 from drake_teleop.common.errors import InputError
 from drake_teleop.common.io import write_json_atomic
+from drake_teleop.common.machine import cpu_model
 
 __all__ = ["MANIFEST_FORMAT", "Manifest", "git_commit", "load_manifest", "versions"]
 
@@ -84,6 +85,7 @@ def _machine() -> dict:
         "hostname": platform.node(),
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
+        "cpu_model": cpu_model(),
         "cpus": os.cpu_count(),
         "load_avg_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
     }

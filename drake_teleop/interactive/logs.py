@@ -9,8 +9,8 @@ import dataclasses
 import numpy as np
 
 from drake_teleop.common.io import jsonable
+from drake_teleop.common.machine import machine_summary
 from drake_teleop.tasks.valve.arrays import fit_summary
-from drake_teleop.tasks.valve.experiment import _machine
 
 
 def session_summary(session, logs, reason, t_end, wall, cpu, behind_s) -> dict:
@@ -53,7 +53,7 @@ def session_summary(session, logs, reason, t_end, wall, cpu, behind_s) -> dict:
             side: logs[f"{side}_gripper_width"][-1, 0] for side in ("local", "remote")
         },
         "fit": fit_summary(session.mapping, session.fit_info),
-        "machine": _machine(),
+        "machine": machine_summary("one process: both sides and the page's server"),
     }
     return jsonable(summary)
 

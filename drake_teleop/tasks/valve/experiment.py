@@ -10,9 +10,6 @@ checks what the config names (scene, robots) before anything runs.
 from __future__ import annotations
 
 import dataclasses
-import os
-import platform
-import sys
 import time
 import traceback
 from pathlib import Path
@@ -28,6 +25,7 @@ from drake_teleop.common.io import (
     write_json_atomic,
     write_text_atomic,
 )
+from drake_teleop.common.machine import machine_summary
 from drake_teleop.robots import load_robot
 from drake_teleop.robots.panda import PANDA_ARM_JOINTS
 from drake_teleop.tasks.valve import plots as P
@@ -65,32 +63,12 @@ __all__ = ["TRIAL_STATUSES", "load_experiment", "run_experiment", "write_plots"]
 TRIAL_STATUSES = ("ok", "failed", "interrupted", "not_run")
 
 
-def _cpu_model() -> str:
-    """The CPU's model name as ``lscpu`` gives it (``/proc/cpuinfo``), else Python's."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
 def _machine(config: ValveExperimentConfig) -> dict:
-    """Where the run's real-time factors come from: the CPU, its load, and the process
-    layout (a trial in one process, or each side in its own)."""
-    return {
-        "python": sys.version.split()[0],
-        "platform": platform.platform(),
-        "cpu_model": _cpu_model(),
-        "cpus": os.cpu_count(),
-        "load_avg_1min": os.getloadavg()[0],
-        "process_layout": (
-            "two processes, one per side (run.parallel_sides)"
-            if config.run.parallel_sides
-            else "one process"
-        ),
-    }
+    return machine_summary(
+        "two processes, one per side (run.parallel_sides)"
+        if config.run.parallel_sides
+        else "one process"
+    )
 
 
 def load_experiment(
