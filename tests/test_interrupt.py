@@ -54,16 +54,17 @@ def _interrupt(proc, timeout: float = 120.0, sig=signal.SIGINT):
     return proc.returncode, out, err, time.monotonic() - t0
 
 
-def test_valve_ctrl_c_keeps_finished_trials_and_marks_the_running_one(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_valve_ctrl_c_keeps_finished_trials_and_marks_the_running_one(tmp_path, sig):
     out = tmp_path / "run"
     args = ["valve", "--method", "iterative", "--trials", "3", "--valves", "1", "--out", str(out)]
     proc = _start(args, tmp_path)
     _wait_for(proc, out / "logs" / "iterative_trial0.npz", timeout=400)
     time.sleep(6.0)  # into trial 1's simulation (its fit and set-up take ~1-2 s)
-    rc, stdout, stderr, _ = _interrupt(proc)
+    rc, stdout, stderr, _ = _interrupt(proc, sig=sig)
     assert rc == 130, stderr
     assert "Traceback" not in stderr
-    assert "SIGINT: stopping" in stderr
+    assert f"{sig.name}: stopping" in stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] is False
     status = [t["status"] for t in summary["trials"]]
@@ -123,13 +124,14 @@ def test_a_second_ctrl_c_exits_at_once(tmp_path):
     assert "Traceback" not in err
 
 
-def test_toy2d_ctrl_c_keeps_the_fitted_mappings(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_toy2d_ctrl_c_keeps_the_fitted_mappings(tmp_path, sig):
     out = tmp_path / "run"
     args = ["toy2d", "--ns", "1", "10", "--methods", "iterative", "nn", "--out", str(out)]
     proc = _start([*args, "--repeats", "20", "--max-seconds", "300"], tmp_path)
     _wait_for(proc, out / "iterative_ns1.npz", timeout=300)
     time.sleep(1.0)  # the NN fit of N_s = 1 is training now
-    rc, stdout, stderr, _ = _interrupt(proc)
+    rc, stdout, stderr, _ = _interrupt(proc, sig=sig)
     assert rc == 130, stderr
     assert "Traceback" not in stderr
     results = json.loads((out / "results.json").read_text())
