@@ -598,14 +598,14 @@ def test_plan_goals_of_the_manuals_pick_and_place(tmp_path):
     np.testing.assert_allclose(p["pregrasp"], grasp + [0, 0, 0.10], atol=1e-12)
     np.testing.assert_allclose(p["lift"], grasp + [0, 0, 0.10], atol=1e-12)
     np.testing.assert_allclose(p["carry"], drop + [0, 0, 0.05], atol=1e-12)
-    np.testing.assert_allclose(p["place"], drop, atol=1e-12)
+    np.testing.assert_allclose(p["place"], drop + [0, 0, 0.01], atol=1e-12)  # let go 1 cm up
     np.testing.assert_allclose(p["retreat"], drop + [0, 0, 0.10], atol=1e-12)
     # The direct baseline aims at the remote tray.
     remote = frame_transforms(task, "remote", path.parent)["tray_drop"].translation()
     direct = {
         g.label: g.X_WE.translation() for g in plan_goals(task, method="direct", base=path.parent)
     }
-    np.testing.assert_allclose(direct["place"], remote, atol=1e-12)
+    np.testing.assert_allclose(direct["place"], remote + [0, 0, 0.01], atol=1e-12)
 
 
 def test_a_plan_that_does_not_start_with_a_reach_needs_a_home():
@@ -645,3 +645,24 @@ def test_a_task_trial_refuses_events_and_bad_input(tmp_path, capsys):
     assert pick_trial.main([str(bad)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "plan[0].step must be one of" in err, err
+
+
+def test_the_shipped_pick_place_task():
+    """Three objects of different shapes, placed and turned differently on the remote
+    side; the valve runner refuses it in one line."""
+    from drake_teleop.tasks.operator_plan import plan_goals
+    from drake_teleop.tasks.schema.geometry import fit_frames, object_transforms
+
+    task = load_task("pick_place")
+    free = {o.name: o.model.kind for o in task.remote.objects if o.kind == "free"}
+    assert free == {"block": "box", "can": "cylinder", "slab": "box"}
+    assert len({tuple(o.model.size) for o in task.remote.objects if o.kind == "free"}) == 3
+    local, remote = object_transforms(task, "local"), object_transforms(task, "remote")
+    for name in ("block", "slab", "tray"):
+        d = local[name].inverse().multiply(remote[name])
+        assert np.linalg.norm(d.translation()) > 0.03, name  # placed elsewhere
+    assert len(fit_frames(task)) == 9
+    labels = [g.label for g in plan_goals(task)]
+    assert labels.count("close") == 3 and labels.count("place") == 3
+    with pytest.raises(SceneError, match=r"pick_place.yaml: local.objects\[1\]: the valve runner"):
+        valve_scene.load_scene("pick_place")

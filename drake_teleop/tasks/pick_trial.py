@@ -91,6 +91,9 @@ def task_bilateral_config(task: TaskConfig, mapping):
         local=side("local", 0.1), remote=side("remote", 1.0), log_period=0.01
     )
     config.reference_log_period = config.log_period
+    # Pinches are patches (the objects and the finger pads are compliant hydroelastic):
+    # point contact lets a held object turn freely about the pinch axis.
+    config.contact_model = "hydroelastic_with_fallback"
     X_WE0 = ee_pose(config.local)
     config.remote.q0 = remote_start_configuration(config, mapping, X_WE0).tolist()
     return config, X_WE0

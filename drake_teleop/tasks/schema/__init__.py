@@ -9,8 +9,8 @@ they cannot do.
 
 The schema is in :mod:`.config`, the checks in :mod:`.checks` (model files: parsed by Drake
 in :mod:`.model_files`), where the objects and frames are and the mapping's fit data in
-:mod:`.geometry`, the success predicates judged on given poses in :mod:`.success`, and the objects added to
-a side's plant in :mod:`.plant`.
+:mod:`.geometry`, the success predicates judged on given poses in :mod:`.success`, and the
+objects added to a side's plant in :mod:`.plant`.
 """
 
 import os

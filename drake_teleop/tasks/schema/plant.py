@@ -7,15 +7,25 @@ object as a floating body at its start pose (a primitive with the inertia of a s
 mass; a model file with its own), a ``valve`` through
 :func:`~drake_teleop.world.valve_model.add_valve`. :class:`TaskObjectsExtension` does it
 for each side of the bilateral diagram (a
-:class:`~drake_teleop.world.world.SceneExtension`). ``servoed`` objects (moved by events)
-are not placed yet.
+:class:`~drake_teleop.world.world.SceneExtension`). A primitive's surface has the finger
+pads' friction (1.0) and compliant hydroelastic properties, so that under a hydroelastic
+contact model a pinch is a patch. ``servoed`` objects (moved by events) are not placed
+yet.
 """
 
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import Box, Cylinder, Sphere
+from pydrake.geometry import (
+    AddCompliantHydroelasticProperties,
+    AddContactMaterial,
+    Box,
+    Convex,
+    Cylinder,
+    ProximityProperties,
+    Sphere,
+)
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import CoulombFriction
@@ -32,7 +42,7 @@ __all__ = ["DEFAULT_COLOUR", "TaskObjects", "TaskObjectsExtension", "add_task_ob
 #: The colour of a primitive that gives none (RGBA).
 DEFAULT_COLOUR = (0.6, 0.6, 0.6, 1.0)
 #: Friction of the primitives' surfaces (static, dynamic), as the world's boxes have.
-_FRICTION = CoulombFriction(0.8, 0.6)
+_FRICTION = CoulombFriction(1.0, 1.0)
 
 
 @dataclass
@@ -60,6 +70,37 @@ def _shape(model):
     if model.kind == "cylinder":
         return Cylinder(model.size[0], model.size[1])
     return Sphere(model.size[0])
+
+
+def _collision_shape(model, label: str):
+    """A primitive's collision shape. Boxes and cylinders collide as convex hulls of their
+    corners (a cylinder's as a 32-gon prism): with point contact the Panda's fingers held a
+    part modelled so and dropped the same part given as a ``Box`` (it turned about the
+    pinch axis and fell)."""
+    if model.kind == "box":
+        h = 0.5 * np.asarray(model.size, dtype=float)
+        corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+        return Convex((corners * h).T, label)
+    if model.kind == "cylinder":
+        r, half = model.size[0], 0.5 * model.size[1]
+        a = np.linspace(0.0, 2 * np.pi, 32, endpoint=False)
+        ring = np.c_[r * np.cos(a), r * np.sin(a)]
+        points = np.r_[np.c_[ring, np.full(32, -half)], np.c_[ring, np.full(32, half)]]
+        return Convex(points.T, label)
+    return Sphere(model.size[0])
+
+
+def _proximity(model) -> ProximityProperties:
+    """Friction, and compliant hydroelastic properties like the Panda's finger pads': where
+    the diagram's contact model is hydroelastic, a pinch is a patch that resists the held
+    object turning about the pinch axis (a point contact does not)."""
+    props = ProximityProperties()
+    AddContactMaterial(dissipation=5.0, point_stiffness=None, friction=_FRICTION, properties=props)
+    hint = 0.25 * min(model.size) if model.kind != "box" else 0.01
+    AddCompliantHydroelasticProperties(
+        resolution_hint=hint, hydroelastic_modulus=1e7, properties=props
+    )
+    return props
 
 
 def _inertia(model) -> SpatialInertia:
@@ -158,7 +199,9 @@ def add_task_objects(
             else:
                 target, X_BG = parent_frame.body(), parent_frame.GetFixedPoseInBodyFrame()
                 X_BG = X_BG.multiply(X_PO)
-            plant.RegisterCollisionGeometry(target, X_BG, shape, name, _FRICTION)
+            plant.RegisterCollisionGeometry(
+                target, X_BG, _collision_shape(m, name), name, _proximity(m)
+            )
             plant.RegisterVisualGeometry(target, X_BG, shape, name, colour)
     return out
 
