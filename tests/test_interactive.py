@@ -201,6 +201,9 @@ def test_the_remote_world_stands_beside_the_local_one_after_initialization():
         (["--port", "80"], "--port must be 0 or in 1024..65535"),
         (["--fps", "0"], "--fps must be in 1..64"),
         (["--scene", "no_such_scene"], "no_such_scene"),
+        (["--record", "--record-rate-hz", "2.5"], "--record-rate-hz must be a whole number"),
+        (["--cameras", "scene"], "--cameras needs --record"),
+        (["--record-rate-hz", "15"], "--record-rate-hz needs --record"),
     ],
 )
 def test_bad_options_fail_with_one_line_and_status_2(tmp_path, args, message):
@@ -210,6 +213,100 @@ def test_bad_options_fail_with_one_line_and_status_2(tmp_path, args, message):
     assert r.returncode == 2, r.stderr
     assert message in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "o").exists()  # refused before anything was written
+
+
+def test_record_to_a_file_is_one_line_before_anything_is_written(tmp_path):
+    import importlib.util
+
+    target = tmp_path / "not_a_folder"
+    target.write_text("x")
+    r = subprocess.run(
+        _command("--record-to", str(target), "--out", str(tmp_path / "o")),
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    if importlib.util.find_spec("lerobot") is None:  # refused first for the package
+        assert "needs the lerobot package" in r.stderr
+    else:
+        assert f"--record-to {target}: a file, not a folder" in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("how", ["duration", "SIGTERM"])
+@pytest.mark.slow
+def test_a_recorded_session_is_one_episode_that_loads_back(tmp_path, how):
+    """``--record``: the session is one episode of a LeRobot dataset in its folder, whether
+    it ends by its duration or by a signal, with a frame every 1/30 s of simulated time
+    whose recorded states are the session's logs at that time."""
+    import signal
+
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from drake_teleop.recording.dataset import EPISODES_FILE, REPO_ID
+
+    out = tmp_path / "out"
+    args = ["--no-wait", "--port", "0", "--method", "direct", "--record", "--out", str(out)]
+    if how == "duration":
+        args += ["--duration", "2"]
+    proc = subprocess.Popen(
+        _command(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        if how != "duration":
+            for line in proc.stdout:
+                if line.startswith("simulating"):
+                    break
+            time.sleep(2.0)
+            proc.send_signal(getattr(signal, how))
+        _, stderr = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == (0 if how == "duration" else 130), stderr
+    summary = json.loads((out / "summary.json").read_text())
+    sim_s = summary["duration"]["sim_time_s"]
+    if how == "duration":
+        assert sim_s == pytest.approx(2.0)
+    assert summary["recording"]["episode_index"] == 0
+
+    ds = LeRobotDataset(REPO_ID, root=out / "dataset", video_backend="pyav")
+    assert ds.num_episodes == 1
+    # A frame at k / 30 s for every k with k / 30 <= the simulated time.
+    assert ds.num_frames == int(np.floor(sim_s * 30 + 1e-6)) + 1
+    t = np.array([float(ds[k]["timestamp"]) for k in range(ds.num_frames)])
+    np.testing.assert_allclose(t, np.arange(ds.num_frames) / 30.0, atol=1e-6)
+    state = np.stack([ds[k]["observation.state"].numpy() for k in range(ds.num_frames)])
+    action = np.stack([ds[k]["action"].numpy() for k in range(ds.num_frames)])
+    state_names = ds.features["observation.state"]["names"]
+    action_names = ds.features["action"]["names"]
+    logs = np.load(out / "logs" / "interactive_direct.npz")
+    # The same features as a valve recording's, the operator's signals included.
+    for name in ("operator_wrench.fx", "remote_ee_pose.x", "local_gripper_width"):
+        assert name in state_names
+    for name in ("operator_hand_target.x", "gripper_command", "remote_reference_pose.x"):
+        assert name in action_names
+    # Recorded = logged at the same simulated times (the loggers sample every 10 ms,
+    # so the frames at k / 30 s land on every third log sample with k divisible by 3).
+    # Nobody drags the page here: the wrench stays ~0 and the hand target at its start,
+    # which is not zero, so a recorder input left unfed would show.
+    for feature, names, key, parts in (
+        (state, state_names, "remote_ee_pose", ("x", "y", "z", "qw", "qx", "qy", "qz")),
+        (state, state_names, "operator_wrench", ("tx", "ty", "tz", "fx", "fy", "fz")),
+        (action, action_names, "operator_hand_target", ("x", "y", "z", "qw", "qx", "qy", "qz")),
+    ):
+        cols = [names.index(f"{key}.{p}") for p in parts]
+        for k in range(0, ds.num_frames, 3):
+            logged = _at(logs, key, k / 30.0 + 1e-9)
+            np.testing.assert_allclose(feature[k, cols], logged, atol=1e-5, err_msg=f"{key} {k}")
+    assert np.abs(action[:, action_names.index("operator_hand_target.x")]).min() > 0.1
+    meta = [json.loads(line) for line in (out / "dataset" / EPISODES_FILE).read_text().splitlines()]
+    (m,) = meta
+    assert m["source"] == "interactive" and m["method"] == "direct"
+    assert m["length"] == ds.num_frames and m["complete"] is (how == "duration")
+    assert m["stop_reason"] == summary["stop_reason"] and m["success"] is False
+    assert (out / "dataset" / m["mapping_file"]).is_file()
 
 
 def _msgpack(x) -> bytes:

@@ -9,11 +9,13 @@ from pathlib import Path
 
 from drake_teleop.cli._options import add_no_limits_argument
 from drake_teleop.cli._output import prepare_out_dir
+from drake_teleop.cli._record import add_record_arguments, record_config_from_args
 from drake_teleop.cli.bilateral import duration_plan
 from drake_teleop.common import interrupt
 from drake_teleop.common.errors import EXIT_INTERRUPTED, EXIT_OK
 from drake_teleop.common.manifest import Manifest
 from drake_teleop.common.plan import announce, check_plan
+from drake_teleop.interactive.episode import check_session_recording, make_session_recording
 from drake_teleop.interactive.session import build_session, run_session
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve.scene.config import SceneError
@@ -69,6 +71,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--no-cache", action="store_true", help="train the NN mapping even if a cached one exists"
     )
+    add_record_arguments(parser, what="the session", record_to=True)
     add_no_limits_argument(parser)
 
 
@@ -89,12 +92,18 @@ def run(args: argparse.Namespace) -> int:
         # The same loop as bilateral's, its logs as large, paced to real time.
         plan = duration_plan("--duration", args.duration, wall_s_per_s=1.0, rate="at real time")
         check_plan(plan, no_limits=args.no_limits)
+    # Bad recording options raise InputError (one line, exit 2) before anything runs.
+    record = record_config_from_args(args)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
         scene = valve_scene.load_scene(args.scene)
     except SceneError as e:
         return _fail(str(e))
+    if record.active:
+        # lerobot, the target folder and an existing dataset's features, before the fit.
+        check_session_recording(record, scene, args.out)
     out = prepare_out_dir(args.out, args.force, command="interactive")
+    recording = make_session_recording(record, scene, out) if record.active else None
     if plan is not None:
         announce(plan)
     from pydrake.common.yaml import yaml_dump_typed
@@ -119,7 +128,12 @@ def run(args: argparse.Namespace) -> int:
     # incomplete; the handlers stay while they are written (a second signal exits at once).
     with interrupt.graceful_signals("interactive"):
         session = build_session(
-            scene, args.method, meshcat, use_cache=not args.no_cache, fps=args.fps
+            scene,
+            args.method,
+            meshcat,
+            use_cache=not args.no_cache,
+            fps=args.fps,
+            recording=recording,
         )
         how = f"for {args.duration:g} simulated s" if args.duration else "until Stop or Ctrl-C"
         if not args.no_wait and not interrupt.requested():
@@ -142,4 +156,11 @@ def run(args: argparse.Namespace) -> int:
         + (f" ({rtf:.2f}x real time)" if rtf is not None else "")
     )
     print(f"wrote {out / 'summary.json'}, {out / 'logs'}, {out}/replay_{args.method}.html")
+    if recording is not None:
+        index = summary["recording"]["episode_index"]
+        print(
+            f"recorded episode {index} into {recording.root}"
+            if index is not None
+            else f"recorded no episode (nothing simulated); {recording.root}"
+        )
     return EXIT_INTERRUPTED if stopped else EXIT_OK

@@ -19,6 +19,7 @@ import numpy as np
 
 from drake_teleop.common import interrupt
 from drake_teleop.common.io import savez_atomic, write_json_atomic, write_text_atomic
+from drake_teleop.interactive.episode import OPERATOR_SIGNALS, session_metadata
 from drake_teleop.interactive.logs import (
     session_summary,
 )
@@ -26,6 +27,7 @@ from drake_teleop.operators.meshcat_operator import MeshcatOperator
 from drake_teleop.operators.meshcat_operator_config import MeshcatOperatorConfig
 from drake_teleop.tasks.valve import fits as valve_fits
 from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.episodes import trial_extension
 from drake_teleop.tasks.valve.scene.config import ValveSceneConfig
 from drake_teleop.tasks.valve.scene.geometry import cube_grid, grasp_transforms
 from drake_teleop.tasks.valve.trial_setup import (
@@ -60,6 +62,9 @@ class InteractiveSession:
         scene, method, mapping, fit_info: what the session runs.
         loggers: the operator's loggers (``operator_wrench``, ``operator_hand_target``).
         replay: the replay extension (its animation fills during the run).
+        recording: the :class:`~drake_teleop.recording.session.Recording` the session
+            records its run into as one episode, or ``None``.
+        record_config: the recording's settings (``None`` without a recording).
     """
 
     diagram: object
@@ -72,6 +77,8 @@ class InteractiveSession:
     fit_info: dict
     loggers: dict
     replay: ReplayExtension
+    recording: object = None
+    record_config: object = None
 
 
 def build_session(
@@ -82,6 +89,7 @@ def build_session(
     operator_config=None,
     use_cache: bool = True,
     fps: float = 25.0,
+    recording=None,
 ) -> InteractiveSession:
     """Fits the mapping on ``scene`` and builds the person-in-the-loop diagram.
 
@@ -92,6 +100,9 @@ def build_session(
         operator_config: a :class:`MeshcatOperatorConfig` (default controls).
         use_cache: read/write the NN mapping cache.
         fps: how many frames a second the visualizers send the page.
+        recording: a :class:`~drake_teleop.recording.session.Recording`
+            (:func:`~drake_teleop.interactive.episode.make_session_recording`): the run
+            is recorded into it as one episode.
     """
     from pydrake.geometry import MeshcatAnimation
     from pydrake.systems.framework import DiagramBuilder
@@ -110,6 +121,19 @@ def build_session(
     config.operator = operator_config.hand
     config.meshcat_publish_period = 1.0 / fps
     replay = ReplayExtension(MeshcatAnimation(frames_per_second=25))
+    extensions = [replay]
+    if recording is not None:
+        robots = {side: getattr(config, side).robot for side in ("local", "remote")}
+        extensions.append(
+            trial_extension(
+                recording,
+                method,
+                scene,
+                robots,
+                len(scene.remote.valves),
+                external=OPERATOR_SIGNALS,
+            )
+        )
     # 25 frames a second by default: smooth to a person, and fewer than half the messages
     # of Drake's 64 (a page on a slow machine falls behind a faster stream).
     teleop = MakeBilateralTeleopDiagram(
@@ -117,7 +141,7 @@ def build_session(
         mapping,
         script=None,
         meshcat=meshcat,
-        extensions=[replay],
+        extensions=extensions,
     )
     builder = DiagramBuilder()
     builder.AddSystem(teleop.diagram)
@@ -142,6 +166,10 @@ def build_session(
     builder.Connect(
         operator.GetOutputPort("gripper_width"), d.GetInputPort("gripper_width_command")
     )
+    if recording is not None:
+        # The recorder sits in the bilateral diagram; this operator outside it.
+        for port, name in (("wrench", "operator_wrench"), ("hand_target", "operator_hand_target")):
+            builder.Connect(operator.GetOutputPort(port), d.GetInputPort(f"recorder_{name}"))
     loggers = {}
     for port, name in (("wrench", "operator_wrench"), ("hand_target", "operator_hand_target")):
         logger = LogVectorOutput(operator.GetOutputPort(port), builder, config.log_period)
@@ -164,6 +192,8 @@ def build_session(
         fit_info=fit_info,
         loggers=loggers,
         replay=replay,
+        recording=recording,
+        record_config=None if recording is None else recording.config,
     )
 
 
@@ -251,9 +281,31 @@ def run_session(
         wait_for_page: start the clock only once a browser has connected to the page
             (Ctrl-C while waiting ends the session with nothing simulated).
 
+    With a recording (:attr:`InteractiveSession.recording`) the run is one episode of its
+    dataset, saved however the session ended (Stop, ``duration`` or a signal: ``complete``
+    and ``stop_reason`` in its metadata say which) once it has simulated any time, and the
+    dataset is finalized even when the session raises (then without the episode), so
+    that it loads with every episode saved before. ``summary["recording"]`` names the
+    dataset and the episode.
+
     Returns:
         The summary (as written).
     """
+    try:
+        return _run_session(
+            session,
+            out=out,
+            duration=duration,
+            progress=progress,
+            on_start=on_start,
+            wait_for_page=wait_for_page,
+        )
+    finally:
+        if session.recording is not None:
+            session.recording.close()
+
+
+def _run_session(session, *, out, duration, progress, on_start, wait_for_page) -> dict:
     from pydrake.systems.analysis import Simulator
     from tqdm import tqdm
 
@@ -266,6 +318,9 @@ def run_session(
     sim.set_target_realtime_rate(1.0)
     watch = _ReferenceWatch(session)
     sim.set_monitor(watch)
+    if session.recording is not None:
+        # Opened now (lerobot's import takes seconds), not at the first frame, mid-run.
+        session.recording.begin()
     sim.Initialize()
     teleop.place_worlds()
     mc.AddSlider(RATE_READOUT, 0.0, 2.0, 0.01, 1.0)
@@ -347,6 +402,16 @@ def run_session(
     # The mapping the session ran, for analysis (e.g. its Jacobian along the path).
     session.mapping.save(out / f"mapping_{session.method}.npz", overwrite=True)
     summary = session_summary(session, logs, reason, t_end, wall, cpu, behind_s)
+    rec = session.recording
+    if rec is not None:
+        # A session that simulated nothing (stopped while waiting for a page) is no
+        # episode.
+        index = rec.end(
+            session_metadata(session, summary, session.record_config),
+            keep=t_end > 0.0,
+            mapping=session.mapping,
+        )
+        summary["recording"] = {"dataset": str(rec.root), "episode_index": index}
     write_json_atomic(out / "summary.json", summary)
     return summary
 

@@ -109,6 +109,10 @@ class RecordingExtension(SceneExtension):
         look_at: ``{side: world point}`` each scene camera looks at (default: 0.5 m in
             front of the world origin, 0.2 m up).
         wrist_frame: the remote end-effector frame's name (the wrist camera's parent).
+        external: ``{signal name: size}`` of signals that come from outside the bilateral
+            diagram (e.g. an operator of the caller's, as in the interactive session):
+            each is recorded from the diagram's input ``recorder_<name>``, which the
+            caller connects.
 
     Attributes:
         layout: the recording's features (after the diagram is built).
@@ -124,12 +128,14 @@ class RecordingExtension(SceneExtension):
         joint_names: dict | None = None,
         look_at: dict | None = None,
         wrist_frame: str = "panda_hand_tcp",
+        external: dict | None = None,
     ):
         self.config = config
         self.sink = sink
         self.joint_names = joint_names or {}
         self.look_at = look_at or {}
         self.wrist_frame = wrist_frame
+        self.external = dict(external or {})
         self.layout: FeatureLayout | None = None
         self.recorder: FrameRecorder | None = None
         self.cameras: dict = {}
@@ -139,6 +145,8 @@ class RecordingExtension(SceneExtension):
             return
         sources = _logger_sources(builder, loggers)
         sizes = {name: port.size() for name, port in sources.items() if port.size() > 0}
+        for name, size in self.external.items():
+            sizes.setdefault(name, size)
         self._add_cameras(builder)
         cfg = self.config
         self.layout = make_layout(
@@ -152,7 +160,10 @@ class RecordingExtension(SceneExtension):
         builder.AddSystem(recorder)
         for signals in self.layout.signals.values():
             for name, _ in signals:
-                builder.Connect(sources[name], recorder.GetInputPort(name))
+                if name in sources:
+                    builder.Connect(sources[name], recorder.GetInputPort(name))
+                else:  # fed from outside the diagram (``external``)
+                    builder.ExportInput(recorder.GetInputPort(name), f"recorder_{name}")
         for camera, sensor in self.cameras.items():
             builder.Connect(sensor.color_image_output_port(), recorder.GetInputPort(camera))
         self.recorder = recorder

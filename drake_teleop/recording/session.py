@@ -57,10 +57,18 @@ class Recording:
     def extension(self, task: str, **kwargs) -> RecordingExtension:
         """The next trial's extension (for ``MakeBilateralTeleopDiagram``'s
         ``extensions``); its frames carry ``task``. ``kwargs``: the extension's
-        ``joint_names``, ``look_at``, ``wrist_frame``."""
+        ``joint_names``, ``look_at``, ``wrist_frame``, ``external``."""
         self._task = task
         self._extension = RecordingExtension(self.config, self._add, **kwargs)
         return self._extension
+
+    def begin(self) -> None:
+        """Opens the dataset and begins the episode now, rather than at its first frame
+        (once the extension's diagram is built): a run paced to real time would otherwise
+        stall at its first frame while lerobot is imported and the dataset opened."""
+        if not self._in_episode:
+            self._begin()
+            self._in_episode = True
 
     def _add(self, t: float, frame: dict) -> None:
         if not self._in_episode:

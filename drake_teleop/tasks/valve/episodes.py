@@ -108,9 +108,12 @@ def task_text(method: str, n_valves: int) -> str:
     return f"turn {n_valves} valve(s) by a quarter turn each ({method} mapping)"
 
 
-def trial_extension(recording: Recording, method: str, sc, robots: dict, n_valves: int):
+def trial_extension(
+    recording: Recording, method: str, sc, robots: dict, n_valves: int, external=None
+):
     """The trial's recording extension (for ``run_trial``'s ``extensions``), on the
-    perturbed scene ``sc``."""
+    perturbed scene ``sc``; ``external``: the extension's signals from outside the
+    bilateral diagram (the interactive session's operator)."""
     look_at = {
         side: np.mean([X.translation() for X in grasp_transforms(sc, side)], axis=0)
         for side in ("local", "remote")
@@ -120,6 +123,7 @@ def trial_extension(recording: Recording, method: str, sc, robots: dict, n_valve
         joint_names={side: list(r.arm_joints) for side, r in robots.items()},
         look_at=look_at,
         wrist_frame=robots["remote"].end_effector_frame,
+        external=external,
     )
 
 
