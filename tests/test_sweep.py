@@ -373,3 +373,49 @@ def test_a_robot_axis_is_checked_against_every_scene():
     assert len(expand(spec)) == 2
     with pytest.raises(SweepSpecError, match="no_such_robot"):
         check_spec({"grid": {"remote_robot": ["no_such_robot"]}}, base=ROOT)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--record-rate-hz", "30"], "--record-rate-hz needs --record"),
+        (["--cameras", "all"], "--cameras needs --record"),
+        (["--record", "--record-rate-hz", "0"], "--record-rate-hz must be in (0, 1000]"),
+        (["--record-to", "somewhere"], "--record-to is not an option of this command"),
+    ],
+)
+def test_bad_record_options_exit_2_before_any_trial(tmp_path, capsys, extra, message):
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: s\nmethods: [direct]\ntrials: 1\nvalves: 1\n")
+    out = tmp_path / "out"
+    assert cli.main(["sweep", str(spec), "--out", str(out), *extra]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_recorded_sweep_trial_is_an_episode_in_its_folder(tmp_path, capsys):
+    """``sweep --record``: the trial's folder holds its own LeRobot dataset, one episode
+    as long as the trial's simulation, named in the trial's row."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from drake_teleop.recording.dataset import REPO_ID, read_episode_metadata
+
+    spec = tmp_path / "one.yaml"
+    spec.write_text("name: one\nscene: default\nmethods: [direct]\ntrials: 1\nseed: 0\nvalves: 1\n")
+    out = tmp_path / "out"
+    argv = ["sweep", str(spec), "--out", str(out), "--workers", "1", "--no-progress"]
+    assert cli.main([*argv, "--record", "--record-rate-hz", "10"]) == 0, capsys.readouterr()
+    (row,) = pd.read_parquet(out / "results.parquet").to_dict("records")
+    assert row["status"] == "ok" and row["episode_index"] == 0
+    folder = out / row["dataset"]
+    assert folder.parent.name.startswith("direct-000-") and folder.name == "dataset"
+    ds = LeRobotDataset(REPO_ID, root=folder, video_backend="pyav")
+    assert ds.num_episodes == 1 and ds.fps == 10
+    # The episode covers the trial's simulation: the task and half a second after it.
+    t_end = row["sim_time_s"] + 0.5
+    assert ds.num_frames == int(math.floor(t_end * 10 + 1e-9)) + 1
+    (meta,) = read_episode_metadata(folder)
+    assert meta["method"] == "direct" and meta["success"] is bool(row["all_remote_turned"])
+    assert meta["trial_index"] == 0 and meta["record"]["rate_hz"] == 10.0

@@ -19,16 +19,22 @@ class RecordOptionError(InputError):
     """A recording option that cannot be used (one line, naming it)."""
 
 
-def add_record_arguments(parser: argparse.ArgumentParser, *, what: str, record_to: bool) -> None:
+def add_record_arguments(
+    parser: argparse.ArgumentParser, *, what: str, record_to: bool | str
+) -> None:
     """Adds the recording options; ``what``: what is recorded as an episode (for the
-    help); ``record_to``: offer ``--record-to``."""
+    help); ``record_to``: ``True`` offers ``--record-to``, a string is why the command
+    refuses it (a hidden option, so that the refusal says why)."""
     parser.add_argument(
         "--record",
         action="store_true",
         help=f"record {what} as an episode of a LeRobot dataset (needs the lerobot "
         "extra: pip install -e '.[lerobot]'; see the manual's Recording page)",
     )
-    if record_to:
+    if isinstance(record_to, str):
+        parser.add_argument("--record-to", default=None, help=argparse.SUPPRESS)
+        parser.set_defaults(record_to_refused=record_to)
+    elif record_to:
         parser.add_argument(
             "--record-to",
             metavar="DIR",
@@ -60,6 +66,9 @@ def record_config_from_args(args: argparse.Namespace) -> RecordConfig:
             ``--record`` (they would silently do nothing).
     """
     to = getattr(args, "record_to", None)
+    refused = getattr(args, "record_to_refused", None)
+    if to is not None and refused:
+        raise RecordOptionError(f"--record-to is not an option of this command: {refused}")
     if to is not None and not str(to).strip():
         raise RecordOptionError("--record-to needs a folder, got an empty name")
     config = RecordConfig(enabled=bool(args.record or to), to=str(to or ""))

@@ -7,10 +7,12 @@ import sys
 from pathlib import Path
 
 from drake_teleop.cli._options import add_no_limits_argument, positive_int
+from drake_teleop.cli._record import add_record_arguments, record_config_from_args
 from drake_teleop.common import interrupt
 from drake_teleop.common.errors import EXIT_INTERRUPTED, InputError
 from drake_teleop.common.out_dir import check_out_dir
 from drake_teleop.common.plan import announce
+from drake_teleop.recording.dataset import check_lerobot
 from drake_teleop.sweep.sweep import run_sweep
 from drake_teleop.sweep.sweep_config import load_sweep_spec, sweep_plan
 from drake_teleop.tasks.valve import scene as valve_scene
@@ -60,12 +62,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="when resuming, run the trials that failed again (their rows are replaced)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_record_arguments(
+        parser,
+        what="each trial run, into its own folder (trials/<trial>/dataset),",
+        record_to="several workers write a sweep's trials at once, so each trial records "
+        "into its own folder (trials/<trial>/dataset)",
+    )
     add_no_limits_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
 
-    # Bad input raises InputError (SweepSpecError, SweepFolderError): one line, exit 2.
+    # Bad input raises InputError (SweepSpecError, SweepFolderError, RecordOptionError,
+    # DatasetError): one line, exit 2.
+    record = record_config_from_args(args)
+    if record.active:
+        check_lerobot()  # here: on the workers every trial would fail for it
     spec = load_sweep_spec(args.spec, limits=not args.no_limits)
     scenes = [(ref, valve_scene.load_scene(ref)) for ref in spec.scenes]
     announce(sweep_plan(spec, scenes, workers=1 if args.address else args.workers))
@@ -84,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
                 cache_dir=args.cache_dir,
                 retry_failed=args.retry_failed,
                 progress=not args.no_progress,
+                record=record if record.active else None,
             )
     except OSError as e:
         if args.address:

@@ -20,6 +20,7 @@ import copy
 import hashlib
 import json
 import os
+import shutil
 import time
 import traceback
 from pathlib import Path
@@ -132,10 +133,19 @@ def run_task(task: dict, out: str, cache_dir: str, _fitted=None) -> dict:
         row["seed"] = valve_trials.trial_at(task["trial"], task["seed"]).seed
         config = copy.deepcopy(task["config"])
         config.output.out = str(folder)
+        recorded = config.record.active
+        if recorded:
+            # The trial's own dataset holds its one episode: a dataset left by an attempt
+            # that did not finish (a failed trial, a worker stopped mid-trial, which
+            # cannot finalize it) is dropped rather than appended to.
+            shutil.rmtree(folder / "dataset", ignore_errors=True)
         summary = run_experiment(config, trial_indices=[task["trial"]], progress=False)
         (record,) = summary["trials"]
         if record["status"] == "ok":
-            row.update(flatten(summary["trial_metrics"][task["method"]][0]))
+            metrics = summary["trial_metrics"][task["method"]][0]
+            row.update(flatten(metrics))
+            if recorded and metrics.get("episode_index") is not None:
+                row["dataset"] = str((folder / "dataset").relative_to(out))
         else:  # the trial raised inside run_experiment (recorded there, traceback saved)
             row["status"] = "failed"
             row["error"] = record.get("error") or record["status"]
@@ -231,8 +241,15 @@ def run_sweep(
     cache_dir: Path | None = None,
     retry_failed: bool = False,
     progress: bool = True,
+    record=None,
 ) -> dict:
     """Run (or resume) ``spec`` into ``out``; return what was done.
+
+    With ``record`` (a :class:`~drake_teleop.recording.recording_config.RecordConfig`,
+    active, without ``to``), each trial run now records its episode into its own folder's
+    LeRobot dataset, ``trials/<trial>/dataset`` (its row's ``dataset`` column names it;
+    none when the trial failed or was stopped). Trials finished before are not run again,
+    so a resumed sweep records only the trials it runs.
 
     A trial whose row exists (``ok`` or ``failed``) is not run again, unless it failed
     and ``retry_failed`` is set (its row is then replaced).
@@ -263,6 +280,13 @@ def run_sweep(
         results.drop_failed()
     done = results.done()
     todo = [t for t in tasks if t["trial_id"] not in done]
+    if record is not None and record.active:
+        if record.to:
+            # One dataset for every worker's trials would need one writer; each trial
+            # writes its own instead.
+            raise ValueError("a sweep records each trial into its own folder, not record.to")
+        for task in todo:
+            task["config"].record = copy.deepcopy(record)
     cache = str(Path(cache_dir) if cache_dir is not None else valve_fits.default_cache_dir())
     stats = {"trials": len(tasks), "ran": 0, "skipped": len(tasks) - len(todo), "failed": 0}
     t0 = time.perf_counter()
