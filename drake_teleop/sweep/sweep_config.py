@@ -65,7 +65,7 @@ _NOT_SWEEPABLE_PATHS = {
     "output.plots": "a sweep's trials write no plots",
     "run.parallel_sides": "a sweep already keeps every core busy with its workers' trials",
     "interfaces.": "robots over LCM are one run's hardware, not a study axis",
-    "record.": "a sweep's trials record nothing (drake-teleop valve --record does)",
+    "record.": "use sweep --record (each trial records into its own folder's dataset)",
 }
 
 #: Old keys that name nothing to sweep.
