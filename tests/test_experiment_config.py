@@ -247,7 +247,7 @@ def test_from_manifest_reads_the_recorded_config_back(tmp_path, capsys):
     # command line's (the other options given are not the rerun's).
     want = dataclasses.replace(config, seed=4)
     want.output = dataclasses.replace(config.output, out="", plots=False)
-    want.run = dataclasses.replace(config.run, parallel_sides=False)
+    want.run = dataclasses.replace(config.run, parallel_sides=None)  # auto
     assert got == want
 
 

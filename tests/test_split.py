@@ -24,8 +24,9 @@ from drake_teleop.tasks.valve.experiment_config import (
     LinkConfig,
     SceneChoiceConfig,
     ValveExperimentConfig,
+    apply_options,
 )
-from drake_teleop.tasks.valve.run_options import RunConfig
+from drake_teleop.tasks.valve.run_options import RunConfig, choose_parallel_sides
 from drake_teleop.tasks.valve.trial import run_trial
 from drake_teleop.tasks.valve.trial_setup import make_config
 from drake_teleop.teleop import split as teleop_split
@@ -214,3 +215,39 @@ def test_bad_parallel_sides_runs_are_one_line_errors(argv, fragment, tmp_path, c
     assert rc == 2
     assert fragment in err and len(err.splitlines()) == 1
     assert not out.exists() or not any(out.iterdir())
+
+
+@pytest.mark.parametrize(
+    "kwargs, parallel, words",
+    [
+        ({}, True, "two processes, one per side (auto: 2.0 of 2 cores free)"),
+        ({"load": 0.6}, False, "one process (auto: 1.4 of 2 cores free, load 0.60; two"),
+        ({"cpus": 16, "load": 3.0}, True, "(auto: 13.0 of 16 cores free)"),
+        ({"meshcat": True}, False, "one process (auto: --meshcat draws both sides"),
+        ({"moving": True}, False, "one process (auto: the blocks move and the online re-fit"),
+        ({"camera": True}, False, "one process (auto: the camera operator reads both sides"),
+        ({"lcm": True}, False, "one process (auto: a robot over LCM)"),
+        ({"record": True}, False, "one process (auto: the recorder reads both sides)"),
+    ],
+)
+def test_auto_splits_a_run_only_when_it_can_and_two_cores_are_free(kwargs, parallel, words):
+    machine = {"cpus": 2, "load": 0.0}
+    got, layout = choose_parallel_sides(None, **{**machine, **kwargs})
+    assert got is parallel and words in layout
+
+
+def test_an_explicit_choice_is_taken_as_given():
+    assert choose_parallel_sides(True, cpus=1, load=5.0) == (
+        True,
+        "two processes, one per side (run.parallel_sides: true)",
+    )
+    assert choose_parallel_sides(False, cpus=64, load=0.0)[0] is False
+
+
+def test_the_option_words_set_the_config():
+    def chosen(word):
+        config = apply_options(ValveExperimentConfig(), {"parallel_sides": word})
+        return config.run.parallel_sides
+
+    assert (chosen("auto"), chosen("on"), chosen("off")) == (None, True, False)
+    assert ValveExperimentConfig().run.parallel_sides is None  # auto by default

@@ -149,10 +149,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--parallel-sides",
-        action="store_true",
+        nargs="?",
+        const="on",
+        choices=["auto", "on", "off"],  # experiment_config._PARALLEL_SIDES
         help="simulate each side in its own process, the two in lockstep at the reference "
-        "samples: the same results in less wall time on two free cores (simulated robots, "
-        "the ideal operator, no --meshcat, no moving blocks)",
+        "samples: the same results in less wall time. auto (default): when two cores are "
+        "free and the run allows it (simulated robots, the ideal operator, no --meshcat, "
+        "no --record, no moving blocks), summary.json's machine.process_layout says which "
+        "and why; on (the option alone): always, refused where it cannot be; off: never",
     )
     parser.add_argument(
         "--record",
@@ -256,7 +260,7 @@ def _from_manifest(path: Path, given: dict):
         raise ManifestError(f"{path}: config.scene_yaml: {e}") from None
     # Where the rerun writes, and how fast it runs, are this command line's.
     config.output = OutputConfig(use_cache=config.output.use_cache)
-    config.run.parallel_sides = False
+    config.run.parallel_sides = None
     config.record = RecordConfig()
     config = apply_options(config, {k: v for k, v in given.items() if k in _RERUN_OWN_OPTIONS})
     config.trials = len(trial_params)

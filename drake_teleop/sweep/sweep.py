@@ -133,6 +133,8 @@ def run_task(task: dict, out: str, cache_dir: str, _fitted=None) -> dict:
         row["seed"] = valve_trials.trial_at(task["trial"], task["seed"]).seed
         config = copy.deepcopy(task["config"])
         config.output.out = str(folder)
+        # The workers already fill the cores: each trial in one process.
+        config.run.parallel_sides = False
         recorded = config.record.active
         if recorded:
             # The trial's own dataset holds its one episode: a dataset left by an attempt

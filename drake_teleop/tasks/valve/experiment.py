@@ -9,6 +9,7 @@ checks what the config names (scene, robots) before anything runs.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import time
 import traceback
@@ -45,6 +46,7 @@ from drake_teleop.tasks.valve.metrics import (
     PAPER_TABLE_II,
     summarize,
 )
+from drake_teleop.tasks.valve.run_options import choose_parallel_sides
 from drake_teleop.tasks.valve.scene.checks import check_scene
 from drake_teleop.tasks.valve.scene.config import SceneError, ValveSceneConfig
 from drake_teleop.tasks.valve.scene.geometry import cube_grid, grasp_transforms
@@ -61,14 +63,6 @@ __all__ = ["TRIAL_STATUSES", "load_experiment", "run_experiment", "write_plots"]
 #: traceback); ``interrupted`` a stop request ended it (its log, if any, holds what was
 #: simulated and says ``complete = False``); ``not_run`` the run stopped before it.
 TRIAL_STATUSES = ("ok", "failed", "interrupted", "not_run")
-
-
-def _machine(config: ValveExperimentConfig) -> dict:
-    return machine_summary(
-        "two processes, one per side (run.parallel_sides)"
-        if config.run.parallel_sides
-        else "one process"
-    )
 
 
 def load_experiment(
@@ -196,6 +190,16 @@ def run_experiment(
         The summary (as written to ``summary.json``).
     """
     scene, robots = load_experiment(config, scene, robots)
+    # Auto (None) is decided here, once for the run; the summary says which and why.
+    config = copy.deepcopy(config)
+    config.run.parallel_sides, layout = choose_parallel_sides(
+        config.run.parallel_sides,
+        meshcat=config.output.meshcat,
+        moving=bool(scene.events) and config.methods != ["direct"],
+        camera=config.operator.kind == "camera",
+        lcm=config.interfaces.any_lcm,
+        record=config.record.active,
+    )
     if not config.output.out:
         raise config_error("output.out", "run_experiment needs an output folder")
     out = Path(config.output.out)
@@ -305,7 +309,7 @@ def run_experiment(
         "interfaces": (
             dataclasses.asdict(config.interfaces) if config.interfaces.any_lcm else None
         ),
-        "machine": _machine(config),
+        "machine": machine_summary(layout),
         "channel": dataclasses.asdict(config.link.channel),
         "feedback": dataclasses.asdict(config.link.feedback),
         "paper_table_ii": PAPER_TABLE_II,

@@ -361,6 +361,10 @@ class Option:
         return option_value if self.to_config is None else self.to_config(option_value)
 
 
+#: ``--parallel-sides`` words -> ``run.parallel_sides`` (``None``: auto).
+_PARALLEL_SIDES = {"auto": None, "on": True, "off": False}
+
+
 #: ``{argparse dest: Option}`` of every option of ``drake-teleop valve`` that sets a part
 #: of the config (the others: ``--config``, ``--print-config``, ``--from-manifest``).
 OPTIONS: dict[str, Option] = {
@@ -383,7 +387,7 @@ OPTIONS: dict[str, Option] = {
         "--local-posture-stiffness", ("run.local_posture_stiffness",)
     ),
     "contact_approximation": Option("--contact-approximation", ("run.contact_approximation",)),
-    "parallel_sides": Option("--parallel-sides", ("run.parallel_sides",)),
+    "parallel_sides": Option("--parallel-sides", ("run.parallel_sides",), _PARALLEL_SIDES.get),
     "local": Option("--local", ("interfaces.local.kind",)),
     "remote": Option("--remote", ("interfaces.remote.kind",)),
     "lcm_url": Option("--lcm-url", ("interfaces.local.lcm_url", "interfaces.remote.lcm_url")),
