@@ -234,12 +234,15 @@ def test_record_to_a_file_is_one_line_before_anything_is_written(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-@pytest.mark.parametrize("how", ["duration", "SIGTERM"])
+@pytest.mark.parametrize(
+    ("how", "duration"), [("duration", 2.0), ("duration", 0.5), ("SIGTERM", None)]
+)
 @pytest.mark.slow
-def test_a_recorded_session_is_one_episode_that_loads_back(tmp_path, how):
+def test_a_recorded_session_is_one_episode_that_loads_back(tmp_path, how, duration):
     """``--record``: the session is one episode of a LeRobot dataset in its folder, whether
     it ends by its duration or by a signal, with a frame every 1/30 s of simulated time
-    whose recorded states are the session's logs at that time."""
+    whose recorded states are the session's logs at that time (0.5 s: ten 50 ms steps
+    summed would fall short of 0.5 by a rounding error and lose the frame at 0.5 s)."""
     import signal
 
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -249,7 +252,7 @@ def test_a_recorded_session_is_one_episode_that_loads_back(tmp_path, how):
     out = tmp_path / "out"
     args = ["--no-wait", "--port", "0", "--method", "direct", "--record", "--out", str(out)]
     if how == "duration":
-        args += ["--duration", "2"]
+        args += ["--duration", str(duration)]
     proc = subprocess.Popen(
         _command(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
@@ -268,7 +271,7 @@ def test_a_recorded_session_is_one_episode_that_loads_back(tmp_path, how):
     summary = json.loads((out / "summary.json").read_text())
     sim_s = summary["duration"]["sim_time_s"]
     if how == "duration":
-        assert sim_s == pytest.approx(2.0)
+        assert sim_s == duration  # exactly: the loop steps on the 50 ms grid
     assert summary["recording"]["episode_index"] == 0
 
     ds = LeRobotDataset(REPO_ID, root=out / "dataset", video_backend="pyav")

@@ -366,7 +366,12 @@ def _run_session(session, *, out, duration, progress, on_start, wait_for_page) -
             if interrupt.requested():
                 reason = f"interrupted ({_signal_name()})"
                 break
-            t_next = t + chunk if duration is None else min(t + chunk, duration)
+            # On the chunk grid (k * chunk, not a running sum): a session then stops at
+            # the same float as a periodic event due then (a recording's frame at
+            # k / rate), which a summed time can miss by a rounding error.
+            t_next = chunk * (int(t / chunk + 1e-9) + 1)
+            if duration is not None:
+                t_next = min(t_next, duration)
             sim.AdvanceTo(t_next)
             bar.update(t_next - t)
             if int(t_next / 0.25 + 1e-9) != int(t / 0.25 + 1e-9):
