@@ -215,11 +215,13 @@ def test_bad_options_fail_with_one_line_and_status_2(tmp_path, args, message):
     assert not (tmp_path / "o").exists()  # refused before anything was written
 
 
-def test_record_to_a_file_is_one_line_before_anything_is_written(tmp_path):
+@pytest.mark.parametrize("inside", [False, True])
+def test_record_to_a_file_is_one_line_before_anything_is_written(tmp_path, inside):
     import importlib.util
 
-    target = tmp_path / "not_a_folder"
-    target.write_text("x")
+    a_file = tmp_path / "not_a_folder"
+    a_file.write_text("x")
+    target = a_file / "dataset" if inside else a_file
     r = subprocess.run(
         _command("--record-to", str(target), "--out", str(tmp_path / "o")),
         capture_output=True,
@@ -229,6 +231,8 @@ def test_record_to_a_file_is_one_line_before_anything_is_written(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
     if importlib.util.find_spec("lerobot") is None:  # refused first for the package
         assert "needs the lerobot package" in r.stderr
+    elif inside:
+        assert f"--record-to {target}: cannot be created ({a_file} is not a" in r.stderr
     else:
         assert f"--record-to {target}: a file, not a folder" in r.stderr
     assert not (tmp_path / "o").exists()

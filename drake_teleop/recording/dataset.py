@@ -149,6 +149,16 @@ def check_new_folder(root: Path, *, option: str) -> None:
             f"{option} {root}: the folder is not empty and holds no LeRobot dataset "
             "(no meta/info.json); name a new folder or an existing dataset"
         )
+    if not root.exists():
+        # Created when the first frame comes, long after the checks: refuse now a folder
+        # that cannot be made.
+        parent = root.absolute().parent
+        while not parent.exists():
+            parent = parent.parent
+        if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+            raise DatasetError(
+                f"{option} {root}: cannot be created ({parent} is not a writable folder)"
+            )
 
 
 def check_append(root: Path, features: dict, fps: int, *, option: str) -> None:
