@@ -666,3 +666,25 @@ def test_the_shipped_pick_place_task():
     assert labels.count("close") == 3 and labels.count("place") == 3
     with pytest.raises(SceneError, match=r"pick_place.yaml: local.objects\[1\]: the valve runner"):
         valve_scene.load_scene("pick_place")
+
+
+def test_the_shipped_peg_in_hole_task():
+    """A 2 cm peg and a hole 3 mm wider on each side, the remote fixture placed and turned
+    otherwise; the frames the mapping is fitted on include where the insertion starts."""
+    from drake_teleop.tasks.schema.geometry import fit_frames, frame_transforms
+
+    task = load_task("peg_in_hole")
+    assert fit_frames(task) == ["peg_grasp", "peg_in_hole", "peg_drop", "peg_above"]
+    for side in ("local", "remote"):
+        objects = {o.name: o for o in getattr(task, side).objects}
+        left, right = objects["wall_left"], objects["wall_right"]
+        gap = (left.pose.xyz[1] - left.model.size[1] / 2) - (
+            right.pose.xyz[1] + right.model.size[1] / 2
+        )
+        assert gap - objects["peg"].model.size[0] == pytest.approx(0.006)  # 3 mm a side
+        X = frame_transforms(task, side)
+        # The insertion starts straight above where the peg ends.
+        d = X["peg_drop"].inverse().multiply(X["peg_above"]).translation()
+        np.testing.assert_allclose(d, [0.0, 0.0, -0.05], atol=1e-12)
+    X_l, X_r = (frame_transforms(task, s)["peg_in_hole"] for s in ("local", "remote"))
+    assert np.linalg.norm(X_l.translation() - X_r.translation()) > 0.05

@@ -21,7 +21,8 @@ Step by step (``E`` the end effector, ``F`` the step's frame):
 - ``turn``: turn the hand about its own z axis (the valve axis, pointing into the valve)
   by ``-degrees`` in ``turn_steps`` waypoints;
 - ``lift``: raise the hand by ``height_m``; ``carry`` and ``place``: bring the hand (and so
-  the held object's grasp frame) to ``X_WF T(offset)``;
+  the held object's grasp frame) to ``X_WF T(offset)`` (a carry ends with the grasp's tight
+  tolerance and a settle, so that a place goes straight down);
 - ``via``: the point, the hand's orientation kept; ``wait``: stay ``duration_s``.
 """
 
@@ -168,7 +169,9 @@ def plan_goals(
         elif st.step in ("carry", "place"):
             X = target
             if st.step == "carry":
-                add(X, closed, op.transfer_s, "carry", valve)
+                # Settle over the target before lowering: a place goes straight down.
+                tight = op.grasp_position_tolerance_m
+                add(X, closed, op.transfer_s, "carry", valve, tight, hold=op.settle_s)
             else:
                 add(X, closed, op.approach_s, "place", valve, op.grasp_position_tolerance_m)
         elif st.step == "wait":
