@@ -262,6 +262,19 @@ class CartesianImpedanceController(LeafSystem):
     def torque_limits(self) -> np.ndarray:
         return self._tau_max.copy()
 
+    def law_parameters(self) -> dict:
+        """The law's parameters as the compiled kernel takes them (for
+        :class:`~drake_teleop.control.arm_stack.ArmControlStack`): ``gains`` (``[kp, kv,
+        kpr, kvr]``), ``q_nom``, ``kn``, ``dn``, ``dj``, ``tau_max``."""
+        return {
+            "gains": self._gain_vec.copy(),
+            "q_nom": self._q_nom.copy(),
+            "kn": self._kn,
+            "dn": self._dn,
+            "dj": self._dj,
+            "tau_max": self._tau_max.copy(),
+        }
+
     def _calc_kinematics(self, context, value) -> None:
         k = value.get_mutable_value()
         x = self._state_in.Eval(context)

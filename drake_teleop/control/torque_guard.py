@@ -93,6 +93,25 @@ class TorqueGuard(LeafSystem):
         self._walls = self._margin > 0 and self._k + self._d > 0
         self._out = self.DeclareVectorOutputPort("guarded_actuation", BasicVector(n), self._calc)
 
+    @property
+    def time_step(self) -> float:
+        return self._dt
+
+    def law_parameters(self) -> dict:
+        """The guard's parameters as the compiled kernel takes them (for
+        :class:`~drake_teleop.control.arm_stack.ArmControlStack`): ``lo_zone``,
+        ``hi_zone``, ``k``, ``d``, ``tau_max``, ``step`` (the rate limit times ``dt``) and
+        ``walls`` (whether the walls can act)."""
+        return {
+            "lo_zone": self._lo_zone.copy(),
+            "hi_zone": self._hi_zone.copy(),
+            "k": self._k,
+            "d": self._d,
+            "tau_max": self._tau_max.copy(),
+            "step": self._step,
+            "walls": self._walls,
+        }
+
     def _torque(self, context, out: np.ndarray) -> None:
         _guard_torque(
             self._tau_in.Eval(context),

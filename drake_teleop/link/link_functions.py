@@ -86,6 +86,22 @@ class LinkHandles:
         return out
 
 
+def torque_guard_args(config: LinkSettings, plant, arm) -> dict:
+    """The :class:`TorqueGuard` arguments of ``config``'s safety layer for ``arm`` of
+    ``plant`` (the walls at its joint limits): ``dt``, ``q_lower``, ``q_upper``,
+    ``rate_limit``, ``margin``, ``stiffness``, ``damping``."""
+    s = config.safety
+    return {
+        "dt": config.time_step,
+        "q_lower": plant.GetPositionsFromArray(arm, plant.GetPositionLowerLimits()),
+        "q_upper": plant.GetPositionsFromArray(arm, plant.GetPositionUpperLimits()),
+        "rate_limit": s.torque_rate_limit,
+        "margin": s.joint_wall_margin,
+        "stiffness": s.joint_wall_stiffness,
+        "damping": s.joint_wall_damping,
+    }
+
+
 def add_torque_guard(
     builder, config: LinkSettings, plant, arm, controller, side, arm_state, torque, add
 ):
@@ -97,20 +113,9 @@ def add_torque_guard(
         arm_state: the measured ``[q, dq]`` output port.
         torque: where the arm's torque goes (a plant's actuation, an LCM arm's input).
     """
-    s = config.safety
-    lo = plant.GetPositionsFromArray(arm, plant.GetPositionLowerLimits())
-    hi = plant.GetPositionsFromArray(arm, plant.GetPositionUpperLimits())
+    g = torque_guard_args(config, plant, arm)
     guard = add(
-        TorqueGuard(
-            config.time_step,
-            lo,
-            hi,
-            controller.torque_limits,
-            rate_limit=s.torque_rate_limit,
-            margin=s.joint_wall_margin,
-            stiffness=s.joint_wall_stiffness,
-            damping=s.joint_wall_damping,
-        ),
+        TorqueGuard(g.pop("dt"), g.pop("q_lower"), g.pop("q_upper"), controller.torque_limits, **g),
         f"{side}_torque_guard",
     )
     builder.Connect(controller.GetOutputPort("actuation"), guard.GetInputPort("actuation"))
@@ -277,6 +282,7 @@ __all__ = [
     "add_gripper_channel",
     "add_reference_paths",
     "add_torque_guard",
+    "torque_guard_args",
     "latent_hold",
     "controller_reference_port",
 ]

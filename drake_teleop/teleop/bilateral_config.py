@@ -37,6 +37,10 @@ def _pose(pose, what: str) -> None:
         raise ValueError(f"{what}: {e}") from None
 
 
+#: The ways to evaluate an arm's control stack (``BilateralTeleopConfig.arm_control``).
+ARM_CONTROLS = ("systems", "fused")
+
+
 def _non_negative(value, what: str) -> None:
     if not np.isfinite(value) or value < 0:
         raise ValueError(f"{what} must be a finite number >= 0, got {value!r}")
@@ -79,6 +83,12 @@ class BilateralTeleopConfig:
         fake_driver: the fake drivers' expiry and fallback damping.
         meshcat_publish_period: the Meshcat visualizers' period (s); ``None``: Drake's
             default (1/64 s).
+        arm_control: how each arm's controller and torque guard are evaluated:
+            ``"systems"`` (the default) as a :class:`CartesianImpedanceController` with
+            its terms from Drake's plant and a :class:`TorqueGuard`; ``"fused"`` as one
+            :class:`~drake_teleop.control.arm_stack.ArmControlStack` (the same laws, its
+            terms from compiled kinematics and dynamics equal to Drake's to about 1e-13,
+            so the floats of a run differ from the default's at that level).
     """
 
     time_step: float = 1e-3
@@ -99,6 +109,7 @@ class BilateralTeleopConfig:
     fake_drivers: list[str] = field(default_factory=list)
     fake_driver: FakeDriverConfig = field(default_factory=FakeDriverConfig)
     meshcat_publish_period: float | None = None
+    arm_control: str = "systems"
 
     def validate(self) -> None:
         """Raises ``ValueError`` naming the first bad field."""
@@ -183,6 +194,10 @@ class BilateralTeleopConfig:
         p = self.meshcat_publish_period
         if p is not None and not (np.isfinite(p) and p > 0):
             raise ValueError(f"meshcat_publish_period must be > 0 s or None, got {p!r}")
+        if self.arm_control not in ARM_CONTROLS:
+            raise ValueError(
+                f"arm_control must be one of {list(ARM_CONTROLS)}, got {self.arm_control!r}"
+            )
         self.operator.validate()
         self.channel.validate()
         self.feedback.validate()
@@ -228,6 +243,7 @@ class BilateralTeleopConfig:
 
 
 __all__ = [
+    "ARM_CONTROLS",
     "CONTACT_MODELS",
     "DISCRETE_CONTACT_APPROXIMATIONS",
     "SIDES",

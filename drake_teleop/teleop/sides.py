@@ -13,6 +13,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmInterfaceSystem
 from pydrake.systems.primitives import Adder, PassThrough
 
+from drake_teleop.control.arm_stack import ArmControlStack
 from drake_teleop.control.gripper import GripperController
 from drake_teleop.control.impedance import CartesianImpedanceController
 from drake_teleop.hardware.fake_driver import add_fake_panda_driver
@@ -168,21 +169,39 @@ def add_sides(
             model_plant, model_robot = make_control_plant(cfg, initial_finger(config))
             arm_states[side] = plant.get_state_output_port(robot.arm)
             torque_inputs[side] = plant.get_actuation_input_port(robot.arm)
-        ctrl = add(
-            CartesianImpedanceController(
-                model_plant,
-                model_robot.arm,
-                model_robot.end_effector_frame,
-                gains=cfg.scaled_gains(),
-                nullspace_stiffness=cfg.nullspace_stiffness,
-                # It stands in for the Panda's joint friction: a real robot has its own
-                # (and a fake driver applies it to its arm), so an LCM side leaves it out.
-                joint_damping=0.0 if cfg.interface.is_lcm else cfg.joint_damping,
-                q_nominal=model_robot.q0,
-                torque_limits=model_robot.tau_max,
-            ),
-            f"{side}_impedance_controller",
+        law = dict(
+            gains=cfg.scaled_gains(),
+            nullspace_stiffness=cfg.nullspace_stiffness,
+            # It stands in for the Panda's joint friction: a real robot has its own
+            # (and a fake driver applies it to its arm), so an LCM side leaves it out.
+            joint_damping=0.0 if cfg.interface.is_lcm else cfg.joint_damping,
+            q_nominal=model_robot.q0,
+            torque_limits=model_robot.tau_max,
         )
+        fused = config.arm_control == "fused"
+        if fused:
+            # Controller and guard in one system of compiled kinematics and laws.
+            ctrl = add(
+                ArmControlStack(
+                    model_plant,
+                    model_robot.arm,
+                    model_robot.end_effector_frame,
+                    guard=(
+                        link_functions.torque_guard_args(config, model_plant, model_robot.arm)
+                        if config.safety.enabled
+                        else None
+                    ),
+                    **law,
+                ),
+                f"{side}_arm_control_stack",
+            )
+        else:
+            ctrl = add(
+                CartesianImpedanceController(
+                    model_plant, model_robot.arm, model_robot.end_effector_frame, **law
+                ),
+                f"{side}_impedance_controller",
+            )
         builder.Connect(arm_states[side], ctrl.GetInputPort("arm_state"))
         controllers[side] = ctrl
         torque_dest = torque_inputs[side]
@@ -194,7 +213,9 @@ def add_sides(
             )
             builder.Connect(total.get_output_port(), torque_dest)
             torque_dest = total.get_input_port(0)
-        if config.safety.enabled:  # torque-rate limit and joint walls (link.link_functions)
+        if fused:  # the guard (if safety.enabled) is in the stack
+            builder.Connect(ctrl.GetOutputPort("guarded_actuation"), torque_dest)
+        elif config.safety.enabled:  # torque-rate limit and joint walls (link.link_functions)
             link_functions.add_torque_guard(
                 builder,
                 config,
