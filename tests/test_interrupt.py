@@ -24,8 +24,13 @@ from drake_teleop.mappings import load_mapping
 pytestmark = pytest.mark.slow
 
 
-def _start(args, tmp_path):
-    env = {**os.environ, "DRAKE_TELEOP_CACHE": str(tmp_path / "cache"), "OMP_NUM_THREADS": "1"}
+def _start(args, tmp_path, **env_vars):
+    env = {
+        **os.environ,
+        "DRAKE_TELEOP_CACHE": str(tmp_path / "cache"),
+        "OMP_NUM_THREADS": "1",
+        **env_vars,
+    }
     return subprocess.Popen(
         [sys.executable, "-m", "drake_teleop.cli", *args],
         stdout=subprocess.PIPE,
@@ -258,8 +263,14 @@ def test_the_fake_driver_stops_on_a_signal_and_says_what_it_served(tmp_path, sig
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_command_with_nothing_to_save_stops_with_one_line(tmp_path, sig):
-    # bench only prints: the signal ends it where it is, status 130, no traceback.
-    proc = _start(["bench", "--ns", "100", "--repeats", "200000"], tmp_path)
+    # bench only prints: the signal ends it where it is, status 130, no traceback. With
+    # an empty numba cache the signal comes while numba compiles or loads the kernels
+    # (as on a clean clone), where a raised KeyboardInterrupt comes out as a SystemError.
+    proc = _start(
+        ["bench", "--ns", "100", "--repeats", "200000"],
+        tmp_path,
+        NUMBA_CACHE_DIR=str(tmp_path / "numba"),
+    )
     _wait_for_line(proc, "machine:", timeout=120)
     time.sleep(1.0)
     rc, _, stderr, _ = _interrupt(proc, timeout=30, sig=sig)

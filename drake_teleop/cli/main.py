@@ -78,6 +78,11 @@ COMMANDS = {
         "drake_teleop.cli.replay",
         "re-simulate a recorded episode from its actions and compare it with the recording",
     ),
+    "transport": Command(
+        "drake_teleop.cli.transport",
+        "move a recorded valve episode to new layouts (a fitted mapping or rigid segments) "
+        "and verify each in physics",
+    ),
     "reliability": Command(
         "drake_teleop.cli.reliability",
         "the loop under delay, loss and outages, and start-up far from the reference",
@@ -99,8 +104,12 @@ def main(argv: list[str] | None = None) -> int:
         # From the first import on: a signal while the command's module loads stops too.
         with interrupt.immediate_signals():
             return _main(argv, chosen)
-    except KeyboardInterrupt as e:  # a signal outside a command's graceful block
-        name = str(e) or "SIGINT"
+    except BaseException as e:
+        # A signal outside a command's graceful block: KeyboardInterrupt, or whatever
+        # compiled code it interrupted turned it into.
+        if not (isinstance(e, KeyboardInterrupt) or interrupt.immediate_reason()):
+            raise
+        name = interrupt.immediate_reason() or str(e) or "SIGINT"
         prog = f"drake-teleop {chosen}" if chosen else "drake-teleop"
         print(f"\n{prog}: {name}: stopped", file=sys.stderr)
         return EXIT_INTERRUPTED

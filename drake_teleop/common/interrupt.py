@@ -21,6 +21,7 @@ from drake_teleop.common.errors import EXIT_INTERRUPTED
 __all__ = [
     "Interrupted",
     "graceful_signals",
+    "immediate_reason",
     "immediate_signals",
     "raise_if_requested",
     "requested",
@@ -28,7 +29,7 @@ __all__ = [
     "simulator_monitor",
 ]
 
-_state = {"signal": None}
+_state = {"signal": None, "immediate": None}
 
 
 def requested() -> bool:
@@ -107,14 +108,24 @@ def immediate_signals() -> Iterator[None]:
         return
 
     def handler(signum, frame):
-        raise Interrupted(signal.Signals(signum).name)
+        name = signal.Signals(signum).name
+        # Noted first: raised inside compiled code (numba, a C callback), the exception
+        # can reach the caller as another one (SystemError) with this one as its cause.
+        _state["immediate"] = name
+        raise Interrupted(name)
 
+    _state["immediate"] = None
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+
+
+def immediate_reason() -> str | None:
+    """The signal that stopped the last :func:`immediate_signals` block, or ``None``."""
+    return _state["immediate"]
 
 
 def simulator_monitor(system):
