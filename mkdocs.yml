@@ -25,6 +25,7 @@ nav:
       - Drive it yourself: interactive.md
       - Studies at scale: sweep.md
       - Recording datasets: recording.md
+      - Transporting demonstrations: transport.md
       - Configuration: configuration.md
       - Package layout: layout.md
   - Reports:

@@ -1,0 +1,174 @@
+"""``drake-teleop transport DATASET --layouts N``: move a recorded valve episode to new
+layouts of the valve block, through a fitted mapping or the rigid per-segment baseline,
+execute each in physics and write ``summary.json`` and a dataset of the transported
+episodes."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import shutil
+from pathlib import Path
+
+from drake_teleop.cli._options import non_negative_int
+from drake_teleop.common.out_dir import check_out_dir
+from drake_teleop.recording.dataset import INSTALL_HINT
+from drake_teleop.tasks.valve.transport import BASELINES, METHODS, Layout, TransportError
+
+EPILOG = (
+    "Valve task only. Each layout moves the remote valve block (position and yaw, within "
+    "the remote robot's comfortable workspace); each method's transported hand path drives "
+    "a direct-mapping bilateral run whose remote robot turns the new layout's valves. "
+    "Success: every task valve turned >= 85 deg. Writes OUT/summary.json (per method and "
+    "baseline: success rate, layouts tried, failures by cause, largest end-effector "
+    "acceleration) and OUT/dataset (one episode per run, failed ones flagged)."
+)
+
+
+def _layout(text: str) -> Layout:
+    try:
+        x, y, z, yaw = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected X,Y,Z,YAW_DEG (the remote block's centre in m and its yaw), got {text!r}"
+        ) from None
+    return Layout(xyz=[x, y, z], yaw_deg=yaw)
+
+
+def _non_negative_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not v >= 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return v
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("dataset", type=Path, metavar="DATASET", help="a recorded valve dataset")
+    parser.add_argument(
+        "--layouts",
+        type=non_negative_int,
+        required=True,
+        metavar="N",
+        help="how many new layouts to sample per episode",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="the layout sampler's seed (0)")
+    parser.add_argument(
+        "--method",
+        action="append",
+        choices=METHODS,
+        help="a mapping to transport with (repeatable; default iterative, none with "
+        "--baseline alone)",
+    )
+    parser.add_argument(
+        "--baseline",
+        action="append",
+        choices=BASELINES,
+        help="rigid: MimicGen-style per-segment rigid transforms (repeatable)",
+    )
+    parser.add_argument(
+        "--episode",
+        type=non_negative_int,
+        action="append",
+        metavar="K",
+        help="a source episode (repeatable; default 0)",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("runs/transport"), help="output folder (runs/transport)"
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="replace an earlier transport's files in --out"
+    )
+    parser.add_argument(
+        "--interp-s",
+        type=_non_negative_float,
+        default=0.25,
+        metavar="S",
+        help="the rigid baseline's interpolation between segments (s; default 0.25)",
+    )
+    parser.add_argument(
+        "--xy-range",
+        type=_non_negative_float,
+        default=0.08,
+        metavar="M",
+        help="layouts move the block by up to this in x and y (m; default 0.08)",
+    )
+    parser.add_argument(
+        "--yaw-range-deg",
+        type=_non_negative_float,
+        default=25.0,
+        metavar="D",
+        help="and turn it by up to this about the vertical (degrees; default 25)",
+    )
+    parser.add_argument(
+        "--layout",
+        type=_layout,
+        action="append",
+        default=[],
+        metavar="X,Y,Z,YAW",
+        help="a layout given explicitly (the remote block's centre and yaw), after the "
+        "sampled ones (repeatable)",
+    )
+
+
+def _check_out(out: Path, force: bool) -> None:
+    check_out_dir(out, error=TransportError)
+    mine = [out / "summary.json", out / "dataset"]
+    if out.is_dir() and any(out.iterdir()):
+        if not force:
+            raise TransportError(
+                f"--out {out}: the folder is not empty; name a new one or pass --force"
+            )
+        others = [p for p in out.iterdir() if p not in mine]
+        if others:
+            raise TransportError(
+                f"--out {out}: --force replaces only a transport's summary.json and dataset/, "
+                f"and the folder holds {others[0].name}"
+            )
+        for p in mine:
+            if p.is_dir():
+                shutil.rmtree(p)
+            elif p.exists():
+                p.unlink()
+
+
+def run(args: argparse.Namespace) -> int:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    baselines = list(dict.fromkeys(args.baseline or []))
+    methods = list(dict.fromkeys(args.method or ([] if baselines else ["iterative"])))
+    if args.layouts == 0 and not args.layout:
+        raise TransportError("--layouts 0 and no --layout: nothing to transport to")
+    if not args.dataset.is_dir():
+        raise TransportError(f"DATASET {args.dataset}: no such folder")
+    _check_out(args.out, args.force)
+    if importlib.util.find_spec("lerobot") is None:
+        raise TransportError(
+            f"transport reads and writes LeRobot datasets: it needs the lerobot package; "
+            f"install it with {INSTALL_HINT}"
+        )
+    from drake_teleop.tasks.valve.transport_run import TransportOptions, run_transport
+
+    opts = TransportOptions(
+        episodes=list(dict.fromkeys(args.episode or [0])),
+        layouts=args.layouts,
+        seed=args.seed,
+        methods=methods,
+        baselines=baselines,
+        interp_s=args.interp_s,
+        xy_range_m=args.xy_range,
+        yaw_range_deg=args.yaw_range_deg,
+        extra_layouts=list(args.layout),
+    )
+    summary = run_transport(args.dataset, args.out, opts)
+    for name, e in summary["entries"].items():
+        acc = e["max_ee_accel"]
+        print(
+            f"{name}: {e['successes']}/{e['layouts_tried']} layouts succeeded"
+            + (f", failures {e['failures_by_cause']}" if e["failures_by_cause"] else "")
+            + ("" if acc is None else f", largest end-effector acceleration {acc:.2f} m/s^2")
+        )
+    print(f"wrote {args.out / 'summary.json'} and {args.out / 'dataset'}")
+    return 0

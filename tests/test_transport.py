@@ -1,0 +1,240 @@
+"""drake-teleop transport: a recorded valve episode moved to new layouts of the valve block
+through a fitted mapping or MimicGen's per-segment rigid transforms, executed in physics.
+
+The fast tests check the path transforms on synthetic paths; the slow one records a
+one-valve direct episode, transports it with the iterative mapping and the rigid baseline
+and loads the transported dataset back with LeRobot.
+"""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RollPitchYaw
+
+from drake_teleop.cli import main as cli
+from drake_teleop.mappings import load_mapping
+from drake_teleop.recording.dataset import EPISODES_FILE, REPO_ID, read_episode_metadata
+from drake_teleop.recording.playback import HandTargetTrajectory
+from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve.transport import (
+    Layout,
+    MappedHandTargetTrajectory,
+    TransportError,
+    apply_layout,
+    check_valve_episode,
+    fit_transport,
+    gripper_events,
+    layout_poses,
+    layout_targets,
+    map_samples,
+    rigid_path,
+)
+
+
+def _path(scene, n=60, fps=10.0):
+    """A synthetic hand path: from above valve 0's grasp down onto it, closing, turning
+    90 degrees about the valve axis, opening and retreating; ``(t, poses, widths)``."""
+    X_G = layout_targets(scene, "direct")[0]
+    t = np.arange(n) / fps
+    poses, widths = [], []
+    for k in range(n):
+        s = k / (n - 1)
+        lift = 0.1 * max(0.0, 1 - 3 * s) + 0.1 * max(0.0, 3 * s - 2)
+        turn = np.pi / 2 * min(1.0, max(0.0, 3 * s - 1))
+        X = X_G.multiply(RigidTransform(RollPitchYaw(0, 0, turn), [0, 0, -lift]))
+        poses.append(np.concatenate([X.translation(), X.rotation().ToQuaternion().wxyz()]))
+        widths.append(0.0 if 0.3 <= s <= 0.7 else 0.08)
+    return t, np.array(poses), np.array(widths)
+
+
+def _sample(traj, times):
+    out, buf = [], np.zeros(14)
+    for s in times:
+        traj.target(float(s), buf)
+        out.append(buf.copy())
+    return np.array(out)
+
+
+def test_the_mapped_path_at_the_source_layout_is_the_recorded_path():
+    """Fitted from the source layout to itself, the mapping leaves the recorded hand
+    target (pose, twist, gripper) as it is at every time."""
+    scene = valve_scene.load_scene("default")
+    P = layout_poses(scene, "direct")
+    mapping = fit_transport("iterative", P, P)
+    t, poses, widths = _path(scene)
+    recorded = HandTargetTrajectory(t, poses, widths)
+    times = np.linspace(0, t[-1], 137)
+    a = _sample(recorded, times)
+    b = _sample(MappedHandTargetTrajectory(recorded, mapping), times)
+    np.testing.assert_allclose(b, a, atol=1e-9)
+    np.testing.assert_allclose(map_samples(mapping, poses), poses, atol=1e-9)
+
+
+def test_a_moved_block_moves_the_mapped_path_with_it():
+    """The block moved by 6 cm and turned 15 degrees: the mapped path meets the new grasp
+    (to the fit's 1 mm), and its velocity is the mapped one (J v), not the recorded one."""
+    scene = valve_scene.load_scene("default")
+    b = scene.remote.block
+    new = apply_layout(scene, Layout([b.xyz[0] + 0.06, b.xyz[1] - 0.03, b.xyz[2]],
+                                     b.rpy_deg[2] + 15.0))  # fmt: skip
+    mapping = fit_transport("iterative", layout_poses(scene, "direct"), layout_poses(new, "direct"))
+    t, poses, widths = _path(scene)
+    recorded = HandTargetTrajectory(t, poses, widths)
+    mapped = MappedHandTargetTrajectory(recorded, mapping)
+    k = 30  # closed on the handle
+    at = _sample(mapped, [t[k]])[0]
+    G_new = layout_targets(new, "direct")[0]
+    src_at = _sample(recorded, [t[k]])[0]
+    # The recorded pose relative to the source grasp equals the mapped one relative to the
+    # new grasp.
+    G_src = layout_targets(scene, "direct")[0]
+    p_rel_src = G_src.inverse().multiply(src_at[:3])
+    p_rel_new = G_new.inverse().multiply(at[:3])
+    assert np.linalg.norm(p_rel_new - p_rel_src) < 3e-3
+    assert np.linalg.norm(at[:3] - src_at[:3]) > 0.03  # it did move
+    # Velocities through J: the mapped twist is the mapping's, on a moving part of the path.
+    k = 5
+    rec = _sample(recorded, [t[k]])[0]
+    out = _sample(mapped, [t[k]])[0]
+    v2, w2 = mapping.forward_velocity(rec[:3], rec[3:7], rec[10:13], rec[7:10])
+    np.testing.assert_allclose(out[10:13], v2, atol=1e-12)
+    np.testing.assert_allclose(out[7:10], w2, atol=1e-12)
+    assert np.linalg.norm(rec[10:13]) > 0.01 and not np.allclose(out[10:13], rec[10:13])
+    np.testing.assert_array_equal(out[13], rec[13])
+
+
+def test_gripper_events_are_the_closings_and_openings():
+    w = np.array([0.08, 0.08, 0.0, 0.0, 0.08, 0.08, 0.01, 0.08])
+    assert gripper_events(w) == [(2, "grasp"), (4, "release"), (6, "grasp"), (7, "release")]
+    assert gripper_events(np.full(5, 0.08)) == []
+
+
+def test_the_rigid_baseline_moves_each_segment_with_its_valve():
+    scene = valve_scene.load_scene("default")
+    t, poses, widths = _path(scene)
+    src = layout_targets(scene, "direct")
+    # The identity, no interpolation: the recorded path itself, cut in three segments.
+    same = rigid_path(t, poses, widths, src, src, interp_s=0.0, fps=10.0)
+    np.testing.assert_allclose(same["poses"], poses, atol=1e-12)
+    np.testing.assert_array_equal(same["t"], t)
+    assert [s[2] for s in same["segments"]] == [0, 0, 0] and len(same["segments"]) == 3
+    # Valve 0 moved: every sample moves with it; 0.3 s of interpolation at 10 fps inserts
+    # 3 samples at each of the 2 seams, the gripper held there.
+    X = RigidTransform(RollPitchYaw(0, 0, 0.2), [0.05, -0.02, 0.0])
+    new = [X.multiply(G) for G in src]
+    moved = rigid_path(t, poses, widths, src, new, interp_s=0.3, fps=10.0)
+    assert moved["inserted_s"] == pytest.approx(0.6)
+    assert len(moved["t"]) == len(t) + 6 and np.all(np.diff(moved["t"]) > 0)
+    np.testing.assert_allclose(moved["t"][-1], t[-1] + 0.6)
+    p0 = X.multiply(poses[0, :3])
+    np.testing.assert_allclose(moved["poses"][0, :3], p0, atol=1e-12)
+    np.testing.assert_allclose(moved["poses"][-1, :3], X.multiply(poses[-1, :3]), atol=1e-12)
+    assert np.array_equal(np.unique(moved["widths"]), np.unique(widths))
+    # No grasp: nothing to cut at.
+    with pytest.raises(TransportError, match="no grasp event"):
+        rigid_path(t, poses, np.full(len(t), 0.08), src, new)
+
+
+def test_a_segment_after_a_release_goes_with_the_next_grasp():
+    scene = valve_scene.load_scene("default")
+    src = layout_targets(scene, "direct")
+    t = np.arange(8) / 10.0
+    at = [0, 0, 0, 0, 1, 1, 1, 1]  # near valve 0, then near valve 1
+    poses = np.array([np.concatenate([src[v].translation(), [1, 0, 0, 0]]) for v in at])
+    widths = np.array([0.08, 0.0, 0.0, 0.08, 0.08, 0.0, 0.08, 0.08])
+    path = rigid_path(t, poses, widths, src, src, interp_s=0.0, fps=10.0)
+    assert path["segments"] == [[0, 1, 0], [1, 3, 0], [3, 5, 1], [5, 6, 1], [6, 8, 1]]
+
+
+def test_episodes_that_are_not_valve_episodes_are_refused_in_one_line():
+    with pytest.raises(TransportError, match="interactive session"):
+        check_valve_episode({"source": "interactive"}, 0)
+    with pytest.raises(TransportError, match="no scene_yaml.*valve task only"):
+        check_valve_episode({"experiment_yaml": "", "robots_yaml": {}, "trial": {},
+                             "metrics": {}}, 3)  # fmt: skip
+    pick = "name: pick_place\nobjects:\n  - {name: block}\n"
+    with pytest.raises(TransportError, match="not a valve scene"):
+        check_valve_episode({"experiment_yaml": "", "scene_yaml": pick, "robots_yaml": {},
+                             "trial": {}, "metrics": {}}, 1)  # fmt: skip
+
+
+def test_bad_command_lines_are_one_line(tmp_path, capsys):
+    assert cli.main(["transport", str(tmp_path / "none"), "--layouts", "2"]) == 2
+    assert "no such folder" in capsys.readouterr().err
+    assert cli.main(["transport", str(tmp_path), "--layouts", "0"]) == 2
+    assert "nothing to transport" in capsys.readouterr().err
+    assert cli.main(["transport", str(tmp_path), "--layouts", "1", "--layout", "1,2"]) == 2
+    err = capsys.readouterr().err
+    assert "X,Y,Z,YAW_DEG" in err and len(err.strip().splitlines()) == 1
+
+
+# --- a recorded episode, transported ----------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("transport")
+    argv = ["valve", "--method", "direct", "--trials", "1", "--valves", "1", "--record"]
+    assert cli.main([*argv, "--no-plots", "--out", str(tmp / "rec")]) == 0
+    return tmp
+
+
+@pytest.mark.slow
+def test_a_recorded_episode_transports_to_new_layouts(recorded, capsys):
+    """Two sampled layouts and one out of reach, iterative and rigid: the reachable ones
+    turn the valve with both, the unreachable one is a recorded failure, and the
+    transported dataset loads with LeRobot, each episode naming its source and layout."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root, out = recorded / "rec" / "dataset", recorded / "out"
+    argv = ["transport", str(root), "--layouts", "2", "--method", "iterative"]
+    argv += ["--baseline", "rigid", "--out", str(out), "--layout", "1.5,0,0.17,0"]
+    assert cli.main(argv) == 0
+    text = capsys.readouterr().out
+    assert "iterative: 2/3 layouts succeeded" in text and "rigid: 2/3" in text
+    summary = json.loads((out / "summary.json").read_text())
+    for name in ("iterative", "rigid"):
+        e = summary["entries"][name]
+        assert e["layouts_tried"] == 3 and e["success_rate"] == pytest.approx(2 / 3)
+        assert e["failures_by_cause"] == {"unreachable": 1}
+        assert e["runs"][2]["cause"] == "unreachable" and "workspace" in e["runs"][2]["error"]
+        assert 0 < e["max_ee_accel"] < 50
+    layouts = [r["layout"] for r in summary["entries"]["rigid"]["runs"][:2]]
+    assert layouts[0] != layouts[1] and layouts[0] != summary["sources"][0]["layout"]
+    ds = LeRobotDataset(REPO_ID, root=out / "dataset", video_backend="pyav")
+    assert ds.meta.total_episodes == 4
+    meta = read_episode_metadata(out / "dataset")
+    assert [m["transport"]["method"] for m in meta] == ["iterative", "rigid"] * 2
+    for m in meta:
+        tr = m["transport"]
+        assert tr["source"] == {"dataset": str(root), "episode": 0}
+        assert tr["failed"] is False and m["success"] is True
+        assert m["scene_yaml"] and m["experiment_yaml"]  # replayable
+    iterative = meta[0]["transport"]
+    assert iterative["fit"]["converged"]
+    mapping = load_mapping(out / "dataset" / iterative["mapping_file"])
+    assert mapping.kind == "iterative"
+    # The last frame's valve angle (the dataset's own numbers) is past the threshold.
+    last = ds[int(ds.meta.episodes[0]["dataset_to_index"]) - 1]
+    names = list(ds.features["observation.environment_state"]["names"])
+    angle = float(last["observation.environment_state"][names.index("remote_valve0.angle")])
+    assert np.rad2deg(angle) >= 85
+    # A second transport into the same folder needs --force.
+    assert cli.main(argv) == 2
+    assert "--force" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_dataset_of_another_task_is_refused_in_one_line(recorded, capsys, tmp_path):
+    root = tmp_path / "other"
+    shutil.copytree(recorded / "rec" / "dataset", root)
+    lines = (root / EPISODES_FILE).read_text().splitlines()
+    m = json.loads(lines[0])
+    m["scene_yaml"] = "name: pick_place\nobjects: []\n"
+    (root / EPISODES_FILE).write_text(json.dumps(m) + "\n")
+    assert cli.main(["transport", str(root), "--layouts", "1", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "not a valve scene" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o" / "summary.json").exists()
