@@ -17,12 +17,17 @@ from drake_teleop.cli import main as cli
 from drake_teleop.mappings import load_mapping
 from drake_teleop.recording.dataset import EPISODES_FILE, REPO_ID, read_episode_metadata
 from drake_teleop.recording.playback import HandTargetTrajectory
+from drake_teleop.robots import load_robot
 from drake_teleop.tasks.valve import scene as valve_scene
+from drake_teleop.tasks.valve.scene.checks import check_scene
+from drake_teleop.tasks.valve.scene.config import SceneError
 from drake_teleop.tasks.valve.transport import (
     Layout,
     MappedHandTargetTrajectory,
+    SourceEpisode,
     TransportError,
     apply_layout,
+    check_layout,
     check_valve_episode,
     fit_transport,
     gripper_events,
@@ -30,7 +35,9 @@ from drake_teleop.tasks.valve.transport import (
     layout_targets,
     map_samples,
     rigid_path,
+    sample_layouts,
 )
+from drake_teleop.tasks.valve.trials import TrialParams
 
 
 def _path(scene, n=60, fps=10.0):
@@ -146,6 +153,48 @@ def test_a_segment_after_a_release_goes_with_the_next_grasp():
     widths = np.array([0.08, 0.0, 0.0, 0.08, 0.08, 0.0, 0.08, 0.08])
     path = rigid_path(t, poses, widths, src, src, interp_s=0.0, fps=10.0)
     assert path["segments"] == [[0, 1, 0], [1, 3, 0], [3, 5, 1], [5, 6, 1], [6, 8, 1]]
+
+
+def _source(scene):
+    robots = {side: load_robot("panda") for side in ("local", "remote")}
+    z = np.zeros(2)
+    return SourceEpisode(
+        root=None, episode=0, metadata={}, config=None, scene=scene, nominal=scene,
+        robots=robots, trial=TrialParams(), method="direct", t=z, poses=z, widths=z,
+        t_done=0.0, fps=10,
+    )  # fmt: skip
+
+
+def test_layouts_are_seeded_reachable_and_move_the_valves_when_asked():
+    scene = valve_scene.load_scene("default")
+    src = _source(scene)
+    a = sample_layouts(src, 3, seed=4)
+    assert a == sample_layouts(src, 3, seed=4) and a != sample_layouts(src, 3, seed=5)
+    b0 = scene.remote.block
+    for lay in a:
+        assert abs(lay.xyz[0] - b0.xyz[0]) <= 0.08 and abs(lay.yaw_deg - b0.rpy_deg[2]) <= 25
+        assert lay.xyz[2] == b0.xyz[2] and lay.valve_offsets == []
+        check_scene(apply_layout(scene, lay), src.robots)
+    # Per-valve moves: within their bounds, and each valve's grasp moves by its own.
+    c = sample_layouts(src, 3, seed=4, valve_jitter_m=0.02, handle_jitter_deg=10.0)
+    for lay in c:
+        off = np.array(lay.valve_offsets)
+        assert off.shape == (4, 3) and np.abs(off[:, :2]).max() <= 0.02
+        assert np.abs(off[:, 2]).max() <= 10.0 and np.abs(off).min() > 0
+        check_scene(apply_layout(scene, lay), src.robots)
+    lay = c[0]
+    rigid = Layout(lay.xyz, lay.yaw_deg)
+    g_rigid = layout_targets(apply_layout(scene, rigid), "direct")
+    g_moved = layout_targets(apply_layout(scene, lay), "direct")
+    shifts = [
+        np.linalg.norm(a.translation() - b.translation())
+        for a, b in zip(g_rigid, g_moved, strict=True)
+    ]
+    expected = np.linalg.norm(np.array(lay.valve_offsets)[:, :2], axis=1)
+    np.testing.assert_allclose(shifts, expected, atol=1e-9)
+    # An unreachable layout fails the checks.
+    with pytest.raises(SceneError, match="workspace"):
+        check_layout(src, Layout([1.5, 0.0, b0.xyz[2]], 0.0))
 
 
 def test_episodes_that_are_not_valve_episodes_are_refused_in_one_line():

@@ -104,6 +104,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="and turn it by up to this about the vertical (degrees; default 25)",
     )
     parser.add_argument(
+        "--valve-jitter",
+        type=_non_negative_float,
+        default=0.0,
+        metavar="M",
+        help="also move each valve on the block by up to this in the block's x and y (m; "
+        "default 0: the valves move with the block as one)",
+    )
+    parser.add_argument(
+        "--handle-jitter-deg",
+        type=_non_negative_float,
+        default=0.0,
+        metavar="D",
+        help="and turn each valve's handle zero by up to this (degrees; default 0)",
+    )
+    parser.add_argument(
         "--layout",
         type=_layout,
         action="append",
@@ -160,6 +175,8 @@ def run(args: argparse.Namespace) -> int:
         interp_s=args.interp_s,
         xy_range_m=args.xy_range,
         yaw_range_deg=args.yaw_range_deg,
+        valve_jitter_m=args.valve_jitter,
+        handle_jitter_deg=args.handle_jitter_deg,
         extra_layouts=list(args.layout),
     )
     summary = run_transport(args.dataset, args.out, opts)

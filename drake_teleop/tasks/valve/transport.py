@@ -106,15 +106,20 @@ class TransportError(InputError):
 
 @dataclasses.dataclass
 class Layout:
-    """A layout of the valve block: where the remote block stands in its world.
+    """A layout of the valve block: where the remote block stands in its world, and
+    optionally where each valve stands on it.
 
     Attributes:
         xyz: the block's centre (m).
         yaw_deg: its yaw (roll and pitch stay the source block's).
+        valve_offsets: per valve ``[dx, dy, dhandle_deg]``: its mount moved in the
+            block's x and y (m) and its handle's zero turned, from the source's; empty:
+            the valves ride on the block as they were.
     """
 
     xyz: list[float]
     yaw_deg: float
+    valve_offsets: list[list[float]] = dataclasses.field(default_factory=list)
 
 
 @dataclasses.dataclass
@@ -242,11 +247,20 @@ def load_source(root: Path, k: int = 0) -> SourceEpisode:
 
 
 def apply_layout(scene: ValveSceneConfig, layout: Layout) -> ValveSceneConfig:
-    """A copy of ``scene`` with its remote block at ``layout`` (valves riding on it)."""
+    """A copy of ``scene`` with its remote block at ``layout`` (valves riding on it, each
+    moved on it by the layout's ``valve_offsets``)."""
     out = copy.deepcopy(scene)
     out.remote.block.xyz = [float(v) for v in layout.xyz]
     rpy = list(out.remote.block.rpy_deg)
     out.remote.block.rpy_deg = [rpy[0], rpy[1], float(layout.yaw_deg)]
+    if layout.valve_offsets and len(layout.valve_offsets) != len(out.remote.valves):
+        raise TransportError(
+            f"the layout moves {len(layout.valve_offsets)} valves; the scene has "
+            f"{len(out.remote.valves)}"
+        )
+    for v, (dx, dy, dh) in zip(out.remote.valves, layout.valve_offsets, strict=False):
+        v.xyz = [v.xyz[0] + float(dx), v.xyz[1] + float(dy), v.xyz[2]]
+        v.handle_deg = v.handle_deg + float(dh)
     return out
 
 
@@ -263,6 +277,8 @@ def sample_layouts(
     *,
     xy_range_m: float = 0.08,
     yaw_range_deg: float = 25.0,
+    valve_jitter_m: float = 0.0,
+    handle_jitter_deg: float = 0.0,
     max_tries: int = 200,
 ) -> list[Layout]:
     """``n`` layouts of the remote valve block of the episode ``src``, drawn from ``seed``.
@@ -271,7 +287,10 @@ def sample_layouts(
     kept: the block stands where it stood) and turned by ``U(-yaw_range_deg,
     yaw_range_deg)`` about the vertical, kept only if the scene passes the valve scene's
     checks (:func:`check_layout`: every grasp in the remote robot's comfortable
-    workspace, the valves far enough apart).
+    workspace, the valves far enough apart). With ``valve_jitter_m`` or
+    ``handle_jitter_deg``, each valve is also moved on the block by ``U(-valve_jitter_m,
+    valve_jitter_m)`` in the block's x and y and its handle's zero turned by
+    ``U(-handle_jitter_deg, handle_jitter_deg)``: the valves no longer move as one.
 
     Raises:
         TransportError: fewer than ``n`` layouts passed in ``max_tries * n`` draws.
@@ -293,6 +312,10 @@ def sample_layouts(
                  block.xyz[2]],
             yaw_deg=float(block.rpy_deg[2] + yaw_range_deg * d[2]),
         )  # fmt: skip
+        if valve_jitter_m > 0 or handle_jitter_deg > 0:
+            e = rng.uniform(-1.0, 1.0, (len(src.scene.remote.valves), 3))
+            scale = np.array([valve_jitter_m, valve_jitter_m, handle_jitter_deg])
+            layout.valve_offsets = (e * scale).tolist()
         try:
             check_layout(src, layout)
         except SceneError:

@@ -65,6 +65,7 @@ class TransportOptions:
         baselines: baselines (``rigid``).
         interp_s: the rigid baseline's interpolation between segments (s).
         xy_range_m, yaw_range_deg: the sampler's ranges about the source block.
+        valve_jitter_m, handle_jitter_deg: the sampler's per-valve moves on the block.
         extra_layouts: layouts given explicitly, after the sampled ones.
     """
 
@@ -76,6 +77,8 @@ class TransportOptions:
     interp_s: float = 0.25
     xy_range_m: float = 0.08
     yaw_range_deg: float = 25.0
+    valve_jitter_m: float = 0.0
+    handle_jitter_deg: float = 0.0
     extra_layouts: list[Layout] = dataclasses.field(default_factory=list)
 
 
@@ -112,6 +115,8 @@ def run_transport(root: Path, out: Path, opts: TransportOptions, *, log=print) -
             opts.seed,
             xy_range_m=opts.xy_range_m,
             yaw_range_deg=opts.yaw_range_deg,
+            valve_jitter_m=opts.valve_jitter_m,
+            handle_jitter_deg=opts.handle_jitter_deg,
         )
         plans.append((src, layouts + list(opts.extra_layouts)))
     fps = {src.fps for src in sources}
