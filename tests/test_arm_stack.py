@@ -81,6 +81,13 @@ def test_the_stack_gives_the_pairs_outputs_on_random_inputs(robot):
                 stack.GetOutputPort(what).Eval(s), ctrl.GetOutputPort(what).Eval(c), atol=TOL
             )
     assert walls > 0  # some states were inside a wall's zone
+    # A cloned context has its own terms, computed from its own state.
+    clone = ctx.Clone()
+    diagram.GetInputPort("arm_state").FixValue(clone, np.r_[h.q0, np.ones(n)])
+    c, s = ctrl.GetMyContextFromRoot(clone), stack.GetMyContextFromRoot(clone)
+    for what in ("actuation", "ee_pose", "ee_velocity"):
+        want = ctrl.GetOutputPort(what).Eval(c)
+        np.testing.assert_allclose(stack.GetOutputPort(what).Eval(s), want, rtol=0, atol=TOL)
 
 
 def test_the_stack_rate_limits_as_the_guard():

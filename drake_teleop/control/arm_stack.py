@@ -163,20 +163,17 @@ class ArmControlStack(LeafSystem):
 
     def _calc_terms(self, context, value) -> None:
         t = value.get_mutable_value()
-        x = self._state_in.Eval(context)
-        n = self._n
-        t.x[:] = x
-        self._model.terms(t.x[:n], t.x[n:], t.pose, t.J, t.V, t.comp)
+        t.x[:] = self._state_in.Eval(context)
+        self._model.terms(t.q, t.v, t.pose, t.J, t.V, t.comp)
 
     def _torques(self, context, tau, out) -> None:
         t = self._kin.Eval(context)
-        n = self._n
         prev = context.get_discrete_state(self._prev).get_value() if self._guarded else self._nan
         _stack_torque(
             t.J,
             t.comp,
-            t.x[:n],
-            t.x[n:],
+            t.q,
+            t.v,
             t.pose,
             t.V,
             self._pose_d_in.Eval(context),
@@ -212,21 +209,29 @@ class _Terms:
     """The measured state and its kinematics and dynamics terms (one per context).
 
     Attributes:
-        x: ``[q, v]``.
+        x: ``[q, v]``; ``q`` and ``v`` are views of its halves.
         pose: ``[p_WE, q_WE]``.
         J: the ``6 x n`` spatial velocity Jacobian of E in W.
         V: ``[w_WE_W, v_WE_W]``.
         comp: ``C v - tau_g``.
     """
 
-    __slots__ = ("x", "pose", "J", "V", "comp")
+    __slots__ = ("x", "q", "v", "pose", "J", "V", "comp")
 
     def __init__(self, n: int):
         self.x = np.zeros(2 * n)
+        self.q, self.v = self.x[:n], self.x[n:]
         self.pose = np.zeros(7)
         self.J = np.zeros((6, n))
         self.V = np.zeros(6)
         self.comp = np.zeros(n)
+
+    def __deepcopy__(self, memo):
+        # A cloned context's copy: q and v must stay views of its own x.
+        other = _Terms(len(self.comp))
+        for name in ("x", "pose", "J", "V", "comp"):
+            getattr(other, name)[...] = getattr(self, name)
+        return other
 
 
 __all__ = ["ArmControlStack"]
