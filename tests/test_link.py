@@ -32,9 +32,7 @@ from drake_teleop.tasks.valve.trial import run_trial
 def valve_setup():
     scene = valve_scene.load_scene("default")
     trial = valve_trials.sample_trials(1, 0)[0]
-    mapping, info = valve_fits.fit_mapping(
-        "iterative", valve_trials.perturb_scene(scene, trial)
-    )
+    mapping, info = valve_fits.fit_mapping("iterative", valve_trials.perturb_scene(scene, trial))
     return scene, trial, mapping, info
 
 

@@ -224,9 +224,7 @@ def run_trial(
         make_operator = operator_factory(config)
     refit = None
     if sc.events and method != "direct":
-        refit = valve_fits.online_refit(
-            method, sc, mapping, settings=_refit_settings(cfg, method)
-        )
+        refit = valve_fits.online_refit(method, sc, mapping, settings=_refit_settings(cfg, method))
 
     def build(half=None):
         return MakeBilateralTeleopDiagram(
