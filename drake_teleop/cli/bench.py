@@ -12,8 +12,8 @@ import statistics
 import sys
 import time
 
-from drake_teleop.cli._options import add_no_limits_argument, positive_int
 from drake_teleop.cli.main import main as cli_main
+from drake_teleop.cli.options.values import add_no_limits_argument, positive_int
 from drake_teleop.common.machine import cpu_model
 from drake_teleop.common.plan import Plan, announce, check_plan
 from drake_teleop.mappings import IterativeMapping

@@ -7,16 +7,16 @@ import sys
 import time
 from pathlib import Path
 
-from drake_teleop.cli._link import (
+from drake_teleop.cli.options.link import (
     add_link_arguments,
     link_configs,
 )
-from drake_teleop.cli._options import add_no_limits_argument, positive_float
-from drake_teleop.cli._output import fresh_run_dir
-from drake_teleop.cli._robots import (
+from drake_teleop.cli.options.output import fresh_run_dir
+from drake_teleop.cli.options.robots import (
     add_robot_arguments,
     load_side_robots,
 )
+from drake_teleop.cli.options.values import add_no_limits_argument, positive_float
 from drake_teleop.common import interrupt
 from drake_teleop.common.config_io import load_typed
 from drake_teleop.common.errors import (

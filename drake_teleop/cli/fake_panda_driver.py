@@ -7,7 +7,7 @@ import argparse
 import time
 from pathlib import Path
 
-from drake_teleop.cli._options import positive_float
+from drake_teleop.cli.options.values import positive_float
 from drake_teleop.common import interrupt
 from drake_teleop.common.config_io import load_typed
 from drake_teleop.common.errors import EXIT_INTERRUPTED, EXIT_OK, ConfigError, InputError

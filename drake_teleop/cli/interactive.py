@@ -7,10 +7,10 @@ import os
 import sys
 from pathlib import Path
 
-from drake_teleop.cli._options import add_no_limits_argument
-from drake_teleop.cli._output import prepare_out_dir
-from drake_teleop.cli._record import add_record_arguments, record_config_from_args
 from drake_teleop.cli.bilateral import duration_plan
+from drake_teleop.cli.options.output import prepare_out_dir
+from drake_teleop.cli.options.record import add_record_arguments, record_config_from_args
+from drake_teleop.cli.options.values import add_no_limits_argument
 from drake_teleop.common import interrupt
 from drake_teleop.common.errors import EXIT_INTERRUPTED, EXIT_OK
 from drake_teleop.common.manifest import Manifest

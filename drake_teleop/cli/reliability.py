@@ -6,7 +6,7 @@ import argparse
 import os
 from pathlib import Path
 
-from drake_teleop.cli._output import prepare_out_dir
+from drake_teleop.cli.options.output import prepare_out_dir
 from drake_teleop.common import interrupt
 from drake_teleop.common.errors import EXIT_INTERRUPTED, EXIT_OK
 from drake_teleop.studies.reliability import run_study

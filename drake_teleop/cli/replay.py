@@ -10,7 +10,7 @@ import json
 import os
 from pathlib import Path
 
-from drake_teleop.cli._options import non_negative_int
+from drake_teleop.cli.options.values import non_negative_int
 from drake_teleop.recording.dataset import check_lerobot
 
 EPILOG = (

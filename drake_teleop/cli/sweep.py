@@ -6,8 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from drake_teleop.cli._options import add_no_limits_argument, positive_int
-from drake_teleop.cli._record import add_record_arguments, record_config_from_args
+from drake_teleop.cli.options.record import add_record_arguments, record_config_from_args
+from drake_teleop.cli.options.values import add_no_limits_argument, positive_int
 from drake_teleop.common import interrupt
 from drake_teleop.common.errors import EXIT_INTERRUPTED, InputError
 from drake_teleop.common.out_dir import check_out_dir

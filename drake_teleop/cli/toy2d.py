@@ -5,13 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from drake_teleop.cli._options import (
+from drake_teleop.cli.options.output import prepare_out_dir
+from drake_teleop.cli.options.values import (
     add_no_limits_argument,
     non_negative_int,
     positive_float,
     positive_int,
 )
-from drake_teleop.cli._output import prepare_out_dir
 from drake_teleop.common import interrupt
 from drake_teleop.common.errors import (
     EXIT_INTERRUPTED,

@@ -11,7 +11,7 @@ import os
 import shutil
 from pathlib import Path
 
-from drake_teleop.cli._options import non_negative_int
+from drake_teleop.cli.options.values import non_negative_int
 from drake_teleop.common.out_dir import check_out_dir
 from drake_teleop.recording.dataset import INSTALL_HINT
 from drake_teleop.tasks.valve.transport import BASELINES, METHODS, Layout, TransportError

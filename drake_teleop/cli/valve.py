@@ -10,14 +10,14 @@ from pathlib import Path
 
 from pydrake.common.yaml import yaml_dump_typed
 
-from drake_teleop.cli._link import add_link_arguments
-from drake_teleop.cli._options import (
+from drake_teleop.cli.options.link import add_link_arguments
+from drake_teleop.cli.options.output import prepare_out_dir
+from drake_teleop.cli.options.robots import add_robot_arguments
+from drake_teleop.cli.options.values import (
     add_no_limits_argument,
     non_negative_int,
     positive_int,
 )
-from drake_teleop.cli._output import prepare_out_dir
-from drake_teleop.cli._robots import add_robot_arguments
 from drake_teleop.common import interrupt
 from drake_teleop.common.config_io import load_typed_text
 from drake_teleop.common.errors import (
