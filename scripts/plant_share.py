@@ -1,11 +1,13 @@
 """The plants' own share of a four-valve trial's step (BENCHMARKS.md).
 
-    OMP_NUM_THREADS=1 python scripts/plant_share.py METHOD [T]
+    OMP_NUM_THREADS=1 python scripts/plant_share.py METHOD [T] [--arm-control systems|fused]
 
 Runs trial 0 of seed 0 on the default scene to ``T`` simulated seconds (default 8: the
 remote hand grips valve 0), then, from that moment, times 1000 steps (CPU time) of each
 world's MultibodyPlant alone (a fresh context with its time, state and parameters and
 every input fixed to the value the diagram gives it) and 1000 steps of the whole diagram.
+``--arm-control`` selects how the arms' controllers and torque guards are evaluated
+(``BilateralTeleopConfig.arm_control``: ``systems``, the default, or ``fused``).
 The plants alone bound the real-time factor that any speed-up of the rest (controllers,
 guards, operator, link layer, loggers and the framework's per-step work) could reach.
 Prints one JSON line.
@@ -31,12 +33,14 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("method", choices=["iterative", "nn", "direct"])
     ap.add_argument("t", nargs="?", type=float, default=8.0)
+    ap.add_argument("--arm-control", choices=["systems", "fused"], default="systems")
     args = ap.parse_args(argv)
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import PortDataType
 
     from drake_teleop.tasks.valve import fits as valve_fits
     from drake_teleop.tasks.valve import scene as valve_scene
+    from drake_teleop.tasks.valve import trial as trial_module
     from drake_teleop.tasks.valve import trials as valve_trials
     from drake_teleop.tasks.valve.trial import run_trial
     from drake_teleop.teleop import bilateral
@@ -57,14 +61,22 @@ def main(argv=None) -> None:
         return handles
 
     bilateral.MakeBilateralTeleopDiagram = capture
+    # run_trial's module holds the name too.
+    trial_module.MakeBilateralTeleopDiagram = capture
     scene = valve_scene.load_scene("default")
     trial = valve_trials.sample_trials(1, 0)[0]
     mapping, info = valve_fits.fit_mapping(args.method, valve_trials.perturb_scene(scene, trial))
-    run_trial(scene, args.method, trial, mapping=mapping, fit_info=info, t_max=args.t)
+
+    def hook(config):
+        config.arm_control = args.arm_control
+
+    run_trial(
+        scene, args.method, trial, mapping=mapping, fit_info=info, t_max=args.t, config_hook=hook
+    )
     sim = captured["sim"]
     root = sim.get_mutable_context()
     t0 = root.get_time()
-    out = {"method": args.method, "t_s": t0}
+    out = {"method": args.method, "t_s": t0, "arm_control": args.arm_control}
     for side in ("local", "remote"):
         plant = captured["handles"].diagram.GetSubsystemByName(f"{side}_plant")
         pc = plant.GetMyContextFromRoot(root)
