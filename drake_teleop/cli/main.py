@@ -49,6 +49,10 @@ COMMANDS = {
         "drake_teleop.cli.valve",
         "valve-turning experiment: iterative vs NN vs direct mapping (paper Table II, Fig. 6)",
     ),
+    "run": Command(
+        "drake_teleop.cli.run",
+        "run a task (valve, pick_place, peg_in_hole or a task file) with each mapping method",
+    ),
     "fake-panda-driver": Command(
         "drake_teleop.cli.fake_panda_driver",
         "simulate a Panda (with hand, on its table) behind Drake's Franka driver LCM messages",
