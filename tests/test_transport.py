@@ -244,6 +244,7 @@ def test_a_recorded_episode_transports_to_new_layouts(recorded, capsys):
     text = capsys.readouterr().out
     assert "iterative: 2/3 layouts succeeded" in text and "rigid: 2/3" in text
     summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is True
     for name in ("iterative", "rigid"):
         e = summary["entries"][name]
         assert e["layouts_tried"] == 3 and e["success_rate"] == pytest.approx(2 / 3)
@@ -287,3 +288,24 @@ def test_a_dataset_of_another_task_is_refused_in_one_line(recorded, capsys, tmp_
     err = capsys.readouterr().err
     assert "not a valve scene" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o" / "summary.json").exists()
+
+
+@pytest.mark.slow
+def test_the_nn_transport_is_a_flow_fitted_with_the_runs_settings():
+    """A few training steps only (the config's fit.nn, as the valve runner reads it): the
+    mapping is a flow that maps the path to finite poses near the new grasps."""
+    from drake_teleop.tasks.valve.experiment_config import ValveExperimentConfig
+
+    scene = valve_scene.load_scene("default")
+    b = scene.remote.block
+    new = apply_layout(scene, Layout([b.xyz[0] + 0.04, b.xyz[1], b.xyz[2]], b.rpy_deg[2]))
+    config = ValveExperimentConfig()
+    config.fit.nn.max_steps = 30
+    mapping = fit_transport("nn", layout_poses(scene, "direct"), layout_poses(new, "direct"),
+                            config)  # fmt: skip
+    assert mapping.kind == "flow"
+    t, poses, widths = _path(scene)
+    out = _sample(MappedHandTargetTrajectory(HandTargetTrajectory(t, poses, widths), mapping),
+                  t[::10])  # fmt: skip
+    assert np.isfinite(out).all()
+    np.testing.assert_allclose(np.linalg.norm(out[:, 3:7], axis=1), 1.0, atol=1e-9)

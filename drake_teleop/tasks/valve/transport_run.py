@@ -132,6 +132,24 @@ def run_transport(root: Path, out: Path, opts: TransportOptions, *, log=print) -
     )
     runs = {name: [] for name in names}
     source_info = []
+
+    def write(complete: bool) -> dict:
+        summary = {
+            "dataset": str(root),
+            "out": str(out),
+            "complete": complete,
+            "success_angle_deg": SUCCESS_ANGLE_DEG,
+            "seed": opts.seed,
+            "options": {**dataclasses.asdict(opts)},
+            "sources": source_info,
+            "entries": {name: _entry_summary(name, opts, runs[name]) for name in names},
+            "wall_time_s": time.perf_counter() - wall0,
+            "machine": machine_summary("one process"),
+        }
+        text = json.dumps(summary, indent=2, default=float) + "\n"
+        write_text_atomic(out / "summary.json", text)
+        return summary
+
     try:
         for src, layouts in plans:
             recorded = HandTargetTrajectory(src.t, src.poses, src.widths)
@@ -159,20 +177,11 @@ def run_transport(root: Path, out: Path, opts: TransportOptions, *, log=print) -
                             else ""
                         )
                     )
+                    # What ran so far survives a stop (complete: false).
+                    write(complete=False)
     finally:
         recording.close()
-    summary = {
-        "dataset": str(root),
-        "out": str(out),
-        "success_angle_deg": SUCCESS_ANGLE_DEG,
-        "seed": opts.seed,
-        "options": {**dataclasses.asdict(opts)},
-        "sources": source_info,
-        "entries": {name: _entry_summary(name, opts, runs[name]) for name in names},
-        "wall_time_s": time.perf_counter() - wall0,
-        "machine": machine_summary("one process"),
-    }
-    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2, default=float) + "\n")
+    summary = write(complete=True)
     return summary
 
 
