@@ -80,10 +80,13 @@ def test_a_failing_trial_is_recorded_and_the_others_run(failing_then_good, capsy
     assert (a / "fig6_direct.png").stat().st_size > 1000
     # The real-time factors come with the machine and the process layout they ran on.
     machine = s["machine"]
-    assert machine["process_layout"] == "one process" and machine["cpus"] == os.cpu_count()
+    # The default (auto) says which it chose and why: here the load decides.
+    layout = machine["process_layout"]
+    assert layout.startswith(("one process (auto: ", "two processes, one per side (auto: "))
+    assert machine["cpus"] == os.cpu_count()
     assert machine["cpu_model"] not in ("", "unknown")
     footer = format_table(s).splitlines()[-1]
-    assert machine["cpu_model"] in footer and footer.endswith("one process)")
+    assert machine["cpu_model"] in footer and footer.endswith(f"{layout})")
 
 
 @pytest.mark.slow
