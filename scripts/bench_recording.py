@@ -74,7 +74,7 @@ def episodes(args) -> None:
     from drake_teleop.recording.dataset import EpisodeWriter, open_dataset
     from drake_teleop.robots import load_robot
     from drake_teleop.tasks.valve import scene as valve_scene
-    from drake_teleop.tasks.valve.episodes import expected_features
+    from drake_teleop.tasks.valve.episodes.record import expected_features
     from drake_teleop.tasks.valve.experiment_config import ValveExperimentConfig
 
     config = ValveExperimentConfig()

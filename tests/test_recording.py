@@ -30,7 +30,7 @@ from drake_teleop.recording.recording_config import RecordConfig, check_record_c
 from drake_teleop.recording.session import Recording
 from drake_teleop.robots import load_robot
 from drake_teleop.tasks.valve import scene as valve_scene
-from drake_teleop.tasks.valve.episodes import expected_features
+from drake_teleop.tasks.valve.episodes.record import expected_features
 from drake_teleop.tasks.valve.experiment_config import (
     SceneChoiceConfig,
     ValveExperimentConfig,
@@ -330,7 +330,7 @@ def test_a_recorded_trial_loads_back_and_equals_the_logs(recorded, capsys):
 def test_replay_follows_the_recording(recorded, capsys):
     """drake-teleop replay re-simulates the recorded episode from its actions alone (the
     hand target and gripper command at 15 Hz): within 1 mm RMS and 1 degree."""
-    from drake_teleop.tasks.valve.replay import replay_episode
+    from drake_teleop.tasks.valve.episodes.replay import replay_episode
 
     _, out = recorded
     report = replay_episode(out / "dataset", 0)

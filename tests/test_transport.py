@@ -19,9 +19,7 @@ from drake_teleop.recording.dataset import EPISODES_FILE, REPO_ID, read_episode_
 from drake_teleop.recording.playback import HandTargetTrajectory
 from drake_teleop.robots import load_robot
 from drake_teleop.tasks.valve import scene as valve_scene
-from drake_teleop.tasks.valve.scene.checks import check_scene
-from drake_teleop.tasks.valve.scene.config import SceneError
-from drake_teleop.tasks.valve.transport import (
+from drake_teleop.tasks.valve.episodes.transport import (
     Layout,
     MappedHandTargetTrajectory,
     SourceEpisode,
@@ -37,6 +35,8 @@ from drake_teleop.tasks.valve.transport import (
     rigid_path,
     sample_layouts,
 )
+from drake_teleop.tasks.valve.scene.checks import check_scene
+from drake_teleop.tasks.valve.scene.config import SceneError
 from drake_teleop.tasks.valve.trials import TrialParams
 
 

@@ -40,7 +40,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def format_report(report) -> str:
-    """The lines ``replay`` prints for a :class:`~drake_teleop.tasks.valve.replay.ReplayReport`."""
+    """The lines ``replay`` prints for a
+    :class:`~drake_teleop.tasks.valve.episodes.replay.ReplayReport`."""
     within = (
         report.remote_path_rms_m <= PATH_TOLERANCE_M
         and max(report.valve_angle_error_deg.values(), default=0.0) <= ANGLE_TOLERANCE_DEG
@@ -69,7 +70,7 @@ def format_report(report) -> str:
 def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     check_lerobot()
-    from drake_teleop.tasks.valve.replay import replay_episode
+    from drake_teleop.tasks.valve.episodes.replay import replay_episode
 
     meshcat = None
     if args.meshcat:

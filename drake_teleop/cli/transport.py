@@ -14,7 +14,7 @@ from pathlib import Path
 from drake_teleop.cli.options.values import non_negative_int
 from drake_teleop.common.out_dir import check_out_dir
 from drake_teleop.recording.dataset import INSTALL_HINT
-from drake_teleop.tasks.valve.transport import BASELINES, METHODS, Layout, TransportError
+from drake_teleop.tasks.valve.episodes.transport import BASELINES, METHODS, Layout, TransportError
 
 EPILOG = (
     "Valve task only. Each layout moves the remote valve block (position and yaw, within "
@@ -164,7 +164,7 @@ def run(args: argparse.Namespace) -> int:
             f"transport reads and writes LeRobot datasets: it needs the lerobot package; "
             f"install it with {INSTALL_HINT}"
         )
-    from drake_teleop.tasks.valve.transport_run import TransportOptions, run_transport
+    from drake_teleop.tasks.valve.episodes.transport_run import TransportOptions, run_transport
 
     opts = TransportOptions(
         episodes=list(dict.fromkeys(args.episode or [0])),

@@ -34,7 +34,7 @@ from drake_teleop.common.manifest import (
 from drake_teleop.common.plan import announce, check_plan
 from drake_teleop.hardware.options import add_interface_arguments
 from drake_teleop.tasks.valve import trials as valve_trials
-from drake_teleop.tasks.valve.episodes import check_recording
+from drake_teleop.tasks.valve.episodes.record import check_recording
 from drake_teleop.tasks.valve.experiment import (
     load_experiment,
     run_experiment,

@@ -16,7 +16,7 @@ from drake_teleop.recording.recording_config import RecordConfig
 from drake_teleop.recording.session import Recording
 from drake_teleop.robots import load_robot
 from drake_teleop.tasks.valve import fits as valve_fits
-from drake_teleop.tasks.valve.episodes import check_recording, make_recording, task_text
+from drake_teleop.tasks.valve.episodes.record import check_recording, make_recording, task_text
 from drake_teleop.tasks.valve.experiment_config import ValveExperimentConfig
 from drake_teleop.tasks.valve.metrics import SUCCESS_ANGLE_DEG
 

@@ -27,7 +27,7 @@ from drake_teleop.operators.meshcat_operator import MeshcatOperator
 from drake_teleop.operators.meshcat_operator_config import MeshcatOperatorConfig
 from drake_teleop.tasks.valve import fits as valve_fits
 from drake_teleop.tasks.valve import trials as valve_trials
-from drake_teleop.tasks.valve.episodes import trial_extension
+from drake_teleop.tasks.valve.episodes.record import trial_extension
 from drake_teleop.tasks.valve.scene.config import ValveSceneConfig
 from drake_teleop.tasks.valve.scene.geometry import cube_grid, grasp_transforms
 from drake_teleop.tasks.valve.trial_setup import (

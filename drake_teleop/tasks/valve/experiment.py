@@ -36,7 +36,7 @@ from drake_teleop.tasks.valve.config_checks import (
     config_error,
     validate_config,
 )
-from drake_teleop.tasks.valve.episodes import (
+from drake_teleop.tasks.valve.episodes.record import (
     episode_metadata,
     make_recording,
     trial_extension,

@@ -27,12 +27,8 @@ from drake_teleop.common.machine import machine_summary
 from drake_teleop.recording.playback import HandTargetTrajectory
 from drake_teleop.recording.recording_config import RecordConfig
 from drake_teleop.recording.session import Recording
-from drake_teleop.tasks.valve.episodes import episode_metadata
-from drake_teleop.tasks.valve.fits import direct_mapping
-from drake_teleop.tasks.valve.metrics import SUCCESS_ANGLE_DEG
-from drake_teleop.tasks.valve.scene.config import SceneError
-from drake_teleop.tasks.valve.scene.geometry import grasp_transforms
-from drake_teleop.tasks.valve.transport import (
+from drake_teleop.tasks.valve.episodes.record import episode_metadata
+from drake_teleop.tasks.valve.episodes.transport import (
     Layout,
     MappedHandTargetTrajectory,
     SourceEpisode,
@@ -49,6 +45,10 @@ from drake_teleop.tasks.valve.transport import (
     sample_layouts,
     target_accel,
 )
+from drake_teleop.tasks.valve.fits import direct_mapping
+from drake_teleop.tasks.valve.metrics import SUCCESS_ANGLE_DEG
+from drake_teleop.tasks.valve.scene.config import SceneError
+from drake_teleop.tasks.valve.scene.geometry import grasp_transforms
 
 __all__ = ["TransportOptions", "run_transport"]
 

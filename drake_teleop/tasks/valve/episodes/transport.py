@@ -200,7 +200,7 @@ def load_source(root: Path, k: int = 0) -> SourceEpisode:
         TransportError: no such episode, or not a valve episode.
         DatasetError: not a dataset LeRobot loads.
     """
-    from drake_teleop.tasks.valve.replay import episode_frames
+    from drake_teleop.tasks.valve.episodes.replay import episode_frames
 
     root = Path(root)
     ds = load_dataset(root)
