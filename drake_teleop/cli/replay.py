@@ -12,6 +12,7 @@ from pathlib import Path
 
 from drake_teleop.cli.options.values import non_negative_int
 from drake_teleop.recording.dataset import check_lerobot
+from drake_teleop.tasks.valve.episodes.replay import replay_episode
 
 EPILOG = (
     "Compares, over the recorded frames, the remote and local end-effector paths (RMS "
@@ -70,8 +71,6 @@ def format_report(report) -> str:
 def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     check_lerobot()
-    from drake_teleop.tasks.valve.episodes.replay import replay_episode
-
     meshcat = None
     if args.meshcat:
         from pydrake.geometry import StartMeshcat

@@ -32,6 +32,17 @@ from drake_teleop.common.errors import (
 )
 from drake_teleop.common.manifest import Manifest
 from drake_teleop.common.plan import announce, check_plan
+from drake_teleop.tasks.pick_trial import (
+    METHODS,
+    check_runnable,
+    format_task_table,
+    run_task_trials,
+    sample_task_trials,
+    trials_plan,
+)
+from drake_teleop.tasks.schema import load_task, task_path
+from drake_teleop.tasks.schema.config import TaskError
+from drake_teleop.tasks.valve.scene.task_scene import scene_from_task
 
 HELP = "run a task (valve, pick_place, peg_in_hole or a task file) with each mapping method"
 
@@ -98,11 +109,6 @@ def _load(name: str):
         InputError: an unknown name, a bad task file, or a task neither runner can run
             (one line).
     """
-    from drake_teleop.tasks.pick_trial import check_runnable
-    from drake_teleop.tasks.schema import load_task, task_path
-    from drake_teleop.tasks.schema.config import TaskError
-    from drake_teleop.tasks.valve.scene.task_scene import scene_from_task
-
     path = task_path(name)
     task = load_task(path)
     try:
@@ -143,14 +149,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_pick(args: argparse.Namespace, task, path: Path) -> int:
-    from drake_teleop.tasks.pick_trial import (
-        METHODS,
-        format_task_table,
-        run_task_trials,
-        sample_task_trials,
-        trials_plan,
-    )
-
     method = getattr(args, "method", "all")
     methods = list(METHODS) if method == "all" else [method]
     n_trials = getattr(args, "trials", DEFAULT_TRIALS)

@@ -15,6 +15,7 @@ from drake_teleop.cli.options.values import non_negative_int
 from drake_teleop.common.out_dir import check_out_dir
 from drake_teleop.recording.dataset import INSTALL_HINT
 from drake_teleop.tasks.valve.episodes.transport import BASELINES, METHODS, Layout, TransportError
+from drake_teleop.tasks.valve.episodes.transport_run import TransportOptions, run_transport
 
 EPILOG = (
     "Valve task only. Each layout moves the remote valve block (position and yaw, within "
@@ -164,8 +165,6 @@ def run(args: argparse.Namespace) -> int:
             f"transport reads and writes LeRobot datasets: it needs the lerobot package; "
             f"install it with {INSTALL_HINT}"
         )
-    from drake_teleop.tasks.valve.episodes.transport_run import TransportOptions, run_transport
-
     opts = TransportOptions(
         episodes=list(dict.fromkeys(args.episode or [0])),
         layouts=args.layouts,

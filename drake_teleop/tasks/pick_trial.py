@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_teleop.common import interrupt
+from drake_teleop.common.errors import EXIT_USAGE, InputError
 from drake_teleop.common.io import write_json_atomic
 from drake_teleop.common.machine import machine_summary
 from drake_teleop.common.plan import Plan
@@ -32,6 +33,7 @@ from drake_teleop.common.pose_config import PoseConfig
 from drake_teleop.mappings import DirectMapping, FlowMapping, IterativeMapping
 from drake_teleop.robots.panda import GripperConfig
 from drake_teleop.tasks.operator_plan import plan_goals
+from drake_teleop.tasks.schema import load_task, task_path
 from drake_teleop.tasks.schema.config import EVENT_SIDES, TaskConfig, TaskError
 from drake_teleop.tasks.schema.geometry import fit_poses
 from drake_teleop.tasks.schema.plant import TaskObjectsExtension
@@ -522,9 +524,6 @@ def main(argv=None) -> int:
     import argparse
     import json
     import sys
-
-    from drake_teleop.common.errors import EXIT_USAGE, InputError
-    from drake_teleop.tasks.schema import load_task, task_path
 
     ap = argparse.ArgumentParser(prog="python -m drake_teleop.tasks.pick_trial")
     ap.add_argument("task", help="a task file (or a shipped task's name)")

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from drake_teleop.common.config_io import one_line
+from drake_teleop.common.models import add_model_package
 from drake_teleop.tasks.schema.config import TaskError
 
 __all__ = ["ModelInfo", "inspect_model", "model_package_map", "resolve_model_path"]
@@ -47,8 +48,6 @@ def model_package_map():
     """A package map of the packages a model file's ``package://`` URL may name here (our
     ``drake_teleop_models``; not Drake's remote ``drake_models``, which downloads)."""
     from pydrake.multibody.parsing import PackageMap
-
-    from drake_teleop.common.models import add_model_package
 
     package_map = PackageMap.MakeEmpty()
     add_model_package(package_map)

@@ -55,6 +55,7 @@ from drake_teleop.recording.recording_config import RecordConfig
 from drake_teleop.robots.robot_config import RobotConfig
 from drake_teleop.tasks.valve import fits as valve_fits
 from drake_teleop.tasks.valve import trials as valve_trials
+from drake_teleop.tasks.valve.episodes.replay import episode_frames
 from drake_teleop.tasks.valve.experiment_config import (
     IterativeFitConfig,
     NNFitConfig,
@@ -69,6 +70,7 @@ from drake_teleop.tasks.valve.scene.geometry import (
     handle_end_transforms,
 )
 from drake_teleop.tasks.valve.script import operator_targets
+from drake_teleop.tasks.valve.trial import run_trial
 
 __all__ = [
     "BASELINES",
@@ -200,8 +202,6 @@ def load_source(root: Path, k: int = 0) -> SourceEpisode:
         TransportError: no such episode, or not a valve episode.
         DatasetError: not a dataset LeRobot loads.
     """
-    from drake_teleop.tasks.valve.episodes.replay import episode_frames
-
     root = Path(root)
     ds = load_dataset(root)
     meta = {m["episode_index"]: m for m in read_episode_metadata(root)}
@@ -593,8 +593,6 @@ def run_transported(
         ``max_ee_accel`` (the remote end effector's largest linear acceleration, m/s^2,
         from its logged positions).
     """
-    from drake_teleop.tasks.valve.trial import run_trial
-
     config = run_config(src)
 
     def operator_factory(bilateral_config):
