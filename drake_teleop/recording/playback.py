@@ -18,7 +18,7 @@ from scipy.interpolate import CubicSpline
 
 from drake_teleop.operators.hand import TARGET_SIZE, HandSpring
 
-__all__ = ["HandTargetTrajectory", "PlaybackOperator"]
+__all__ = ["HandTargetTrajectory", "PlaybackOperator", "playback_operator_factory"]
 
 
 class HandTargetTrajectory:
@@ -150,3 +150,24 @@ class PlaybackOperator(LeafSystem):
     def wait_s(self, context) -> float:
         del context
         return 0.0
+
+
+def playback_operator_factory(trajectory: HandTargetTrajectory, t_done: float):
+    """``run_trial``'s ``make_operator``: ``callable(bilateral_config)`` giving the
+    ``make(builder, wiring)`` that adds a :class:`PlaybackOperator` of ``trajectory`` on
+    the local end effector, done at ``t_done``."""
+
+    def operator_factory(bilateral_config):
+        def make(builder, wiring):
+            op = PlaybackOperator(
+                wiring.robots["local"].end_effector_frame,
+                trajectory,
+                bilateral_config.operator,
+                t_done,
+            )
+            builder.AddSystem(op)
+            return op
+
+        return make
+
+    return operator_factory

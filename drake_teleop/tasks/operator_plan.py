@@ -78,19 +78,7 @@ def plan_goals(
     goals: list[SubGoal] = []
 
     def add(X, closed, dur, label, i, tol=None, hold=0.0, angle_tol=None):
-        goals.append(
-            SubGoal(
-                X,
-                closed,
-                dur * s,
-                tol or op.position_tolerance_m,
-                angle_tol or op.angle_tolerance_rad,
-                op.timeout_factor * dur * s + 1.0,
-                hold * s,
-                i,
-                label,
-            )
-        )
+        goals.append(SubGoal.scaled(op, s, X, closed, dur, label, i, tol, hold, angle_tol))
 
     # The hand starts at home; a valve's grasp frame after its turn is where the turn
     # left the hand.

@@ -44,6 +44,25 @@ class SubGoal:
     valve: int
     label: str
 
+    @classmethod
+    def scaled(
+        cls, op, s, X, closed, dur, label, i, tol=None, hold=0.0, angle_tol=None
+    ) -> "SubGoal":
+        """A step of nominal duration ``dur`` at time scale ``s`` (1 / the trial's speed):
+        ``op``'s tolerances unless ``tol`` / ``angle_tol`` are given, and its time-out,
+        ``op.timeout_factor`` times the scaled duration plus one second."""
+        return cls(
+            X,
+            closed,
+            dur * s,
+            tol or op.position_tolerance_m,
+            angle_tol or op.angle_tolerance_rad,
+            op.timeout_factor * dur * s + 1.0,
+            hold * s,
+            i,
+            label,
+        )
+
 
 @dataclass
 class TaskScriptConfig:
@@ -114,19 +133,7 @@ def task_script(
     goals: list[SubGoal] = []
 
     def add(X, closed, dur, label, i, tol=None, hold=0.0, angle_tol=None):
-        goals.append(
-            SubGoal(
-                X,
-                closed,
-                dur * s,
-                tol or op.position_tolerance_m,
-                angle_tol or op.angle_tolerance_rad,
-                op.timeout_factor * dur * s + 1.0,
-                hold * s,
-                i,
-                label,
-            )
-        )
+        goals.append(SubGoal.scaled(op, s, X, closed, dur, label, i, tol, hold, angle_tol))
 
     for i in order:
         X_WG = targets_X_WG[i]

@@ -16,7 +16,7 @@ from drake_teleop.common.config_io import load_typed_text
 from drake_teleop.mappings import load_mapping
 from drake_teleop.recording.dataset import DatasetError, load_dataset, read_episode_metadata
 from drake_teleop.recording.features import ACTION, ENVIRONMENT_STATE, STATE
-from drake_teleop.recording.playback import HandTargetTrajectory, PlaybackOperator
+from drake_teleop.recording.playback import HandTargetTrajectory, playback_operator_factory
 from drake_teleop.recording.recording_config import RecordConfig
 from drake_teleop.robots.robot_config import RobotConfig
 from drake_teleop.tasks.valve import trials as valve_trials
@@ -131,19 +131,7 @@ def replay_episode(root: Path, k: int = 0, *, meshcat=None, progress=None) -> Re
     trajectory = HandTargetTrajectory(t, target, width)
     t_done = float(m["metrics"]["sim_time_s"])
 
-    def operator_factory(bilateral_config):
-        def make(builder, wiring):
-            op = PlaybackOperator(
-                wiring.robots["local"].end_effector_frame,
-                trajectory,
-                bilateral_config.operator,
-                t_done,
-            )
-            builder.AddSystem(op)
-            return op
-
-        return make
-
+    operator_factory = playback_operator_factory(trajectory, t_done)
     metrics, _, logs = run_trial(
         scene,
         m["method"],

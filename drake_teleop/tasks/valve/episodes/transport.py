@@ -50,7 +50,7 @@ from drake_teleop.mappings import quaternion as quat
 from drake_teleop.mappings.poses import Poses
 from drake_teleop.recording.dataset import load_dataset, read_episode_metadata
 from drake_teleop.recording.features import ACTION
-from drake_teleop.recording.playback import HandTargetTrajectory, PlaybackOperator
+from drake_teleop.recording.playback import HandTargetTrajectory, playback_operator_factory
 from drake_teleop.recording.recording_config import RecordConfig
 from drake_teleop.robots.robot_config import RobotConfig
 from drake_teleop.tasks.valve import fits as valve_fits
@@ -595,19 +595,7 @@ def run_transported(
     """
     config = run_config(src)
 
-    def operator_factory(bilateral_config):
-        def make(builder, wiring):
-            op = PlaybackOperator(
-                wiring.robots["local"].end_effector_frame,
-                trajectory,
-                bilateral_config.operator,
-                t_done,
-            )
-            builder.AddSystem(op)
-            return op
-
-        return make
-
+    operator_factory = playback_operator_factory(trajectory, t_done)
     scene = apply_layout(src.nominal, layout)
     metrics, _, logs = run_trial(
         scene,
