@@ -112,15 +112,33 @@ def immediate_signals() -> Iterator[None]:
         # Noted first: raised inside compiled code (numba, a C callback), the exception
         # can reach the caller as another one (SystemError) with this one as its cause.
         _state["immediate"] = name
-        raise Interrupted(name)
+        _raise_outside_finalizers(frame)
+
+    def later(signum, frame):
+        _raise_outside_finalizers(frame)
 
     _state["immediate"] = None
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    old[signal.SIGALRM] = signal.signal(signal.SIGALRM, later)
     try:
         yield
     finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
         for s, h in old.items():
             signal.signal(s, h)
+
+
+def _raise_outside_finalizers(frame) -> None:
+    """Raise :class:`Interrupted`, unless ``frame`` runs inside a ``__del__``: Python
+    prints an exception raised there as "Exception ignored" and drops it (numba's
+    ``ObjectRef.__del__`` runs often), so the raise is put off by 10 ms (SIGALRM)."""
+    f = frame
+    while f is not None:
+        if f.f_code.co_name == "__del__":
+            signal.setitimer(signal.ITIMER_REAL, 0.01)
+            return
+        f = f.f_back
+    raise Interrupted(_state["immediate"])
 
 
 def immediate_reason() -> str | None:
