@@ -112,33 +112,32 @@ def immediate_signals() -> Iterator[None]:
         # Noted first: raised inside compiled code (numba, a C callback), the exception
         # can reach the caller as another one (SystemError) with this one as its cause.
         _state["immediate"] = name
-        _raise_outside_finalizers(frame)
+        raise Interrupted(name)
 
     def later(signum, frame):
-        _raise_outside_finalizers(frame)
+        raise Interrupted(_state["immediate"])
+
+    def unraisable(info):
+        # Raised where Python cannot pass it on (a __del__, a weakref callback: numba's
+        # ObjectRef.__del__ runs often), the interrupt would be printed as "Exception
+        # ignored" and lost: it is raised again 10 ms later (SIGALRM) until it lands.
+        if isinstance(info.exc_value, Interrupted):
+            signal.setitimer(signal.ITIMER_REAL, 0.01)
+        else:
+            old_hook(info)
 
     _state["immediate"] = None
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     old[signal.SIGALRM] = signal.signal(signal.SIGALRM, later)
+    old_hook = sys.unraisablehook
+    sys.unraisablehook = unraisable
     try:
         yield
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0.0)
+        sys.unraisablehook = old_hook
         for s, h in old.items():
             signal.signal(s, h)
-
-
-def _raise_outside_finalizers(frame) -> None:
-    """Raise :class:`Interrupted`, unless ``frame`` runs inside a ``__del__``: Python
-    prints an exception raised there as "Exception ignored" and drops it (numba's
-    ``ObjectRef.__del__`` runs often), so the raise is put off by 10 ms (SIGALRM)."""
-    f = frame
-    while f is not None:
-        if f.f_code.co_name == "__del__":
-            signal.setitimer(signal.ITIMER_REAL, 0.01)
-            return
-        f = f.f_back
-    raise Interrupted(_state["immediate"])
 
 
 def immediate_reason() -> str | None:
