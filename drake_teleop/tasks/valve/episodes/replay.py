@@ -24,7 +24,14 @@ from drake_teleop.tasks.valve.experiment_config import OutputConfig, load_config
 from drake_teleop.tasks.valve.scene.config import ValveSceneConfig
 from drake_teleop.tasks.valve.trial import run_trial
 
-__all__ = ["ReplayReport", "episode_frames", "replay_episode"]
+__all__ = [
+    "RecordedEpisode",
+    "ReplayReport",
+    "columns",
+    "episode_frames",
+    "open_episode",
+    "replay_episode",
+]
 
 _POSE = ("x", "y", "z", "qw", "qx", "qy", "qz")
 
@@ -75,14 +82,100 @@ def episode_frames(ds, k: int) -> dict:
     return out
 
 
-def _columns(ds, key: str, prefix: str, parts) -> list[int]:
+def columns(ds, key: str, prefix: str, parts, error=DatasetError) -> list[int]:
+    """The indices in the dataset's ``key`` vector of the elements ``prefix.part`` (or
+    ``prefix`` itself for a part ``None``).
+
+    Raises:
+        error: the dataset has no such element (not recorded by ``drake-teleop valve``).
+    """
     names = list(ds.features[key]["names"])
     try:
         return [names.index(f"{prefix}.{p}" if p else prefix) for p in parts]
     except ValueError:
-        raise DatasetError(
-            f"the dataset's {key} has no {prefix} (not recorded by drake-teleop valve?)"
+        raise error(
+            f"the dataset's {key} has no {prefix}: not recorded by drake-teleop valve"
         ) from None
+
+
+@dataclasses.dataclass
+class RecordedEpisode:
+    """One recorded valve episode, opened and checked: what a replay or a transport
+    rebuilds its trial from.
+
+    Attributes:
+        ds: the loaded ``LeRobotDataset``.
+        k: the episode's index.
+        metadata: its drake-teleop metadata.
+        config: the experiment config it ran with.
+        scene: its nominal scene (before the trial's perturbation).
+        robots: its robots by side.
+        trial: its trial parameters.
+        frames: its vectors (:func:`episode_frames`).
+        hand_target: the recorded operator hand targets, ``(N, 7)`` poses.
+        gripper_command: the recorded gripper commands, ``(N,)``.
+    """
+
+    ds: object
+    k: int
+    metadata: dict
+    config: object
+    scene: ValveSceneConfig
+    robots: dict
+    trial: valve_trials.TrialParams
+    frames: dict
+    hand_target: np.ndarray
+    gripper_command: np.ndarray
+
+
+def open_episode(root: Path, k: int = 0, *, error=DatasetError, check=None) -> RecordedEpisode:
+    """Episode ``k`` of the dataset at ``root`` with what rebuilding its trial needs.
+
+    Args:
+        root: the dataset's folder.
+        k: the episode's index.
+        error: the :class:`~drake_teleop.common.errors.InputError` class raised.
+        check: called as ``check(metadata, k)`` before anything is parsed (raises).
+
+    Raises:
+        error: no such episode, or an episode without what a rebuild needs.
+        DatasetError: not a dataset LeRobot loads.
+    """
+    root = Path(root)
+    ds = load_dataset(root)
+    meta = {m["episode_index"]: m for m in read_episode_metadata(root)}
+    n = int(ds.meta.total_episodes)
+    if not 0 <= k < n:
+        raise error(f"--episode {k}: {root} has {n} episode(s), numbered from 0")
+    if k not in meta:
+        raise error(f"--episode {k}: {root} has no drake-teleop metadata for it")
+    m = meta[k]
+    if check is not None:
+        check(m, k)
+    for key in ("experiment_yaml", "scene_yaml", "robots_yaml", "trial", "metrics"):
+        if key not in m:
+            raise error(f"episode {k}: its metadata has no {key} (nothing to rebuild it)")
+    config = load_config(m["experiment_yaml"], f"episode {k}: experiment_yaml")
+    scene = load_typed_text(
+        ValveSceneConfig, m["scene_yaml"], f"episode {k}: scene_yaml", what="valve scene"
+    )
+    robots = {
+        side: load_typed_text(RobotConfig, text, f"episode {k}: robots_yaml.{side}", what="robot")
+        for side, text in m["robots_yaml"].items()
+    }
+    frames = episode_frames(ds, k)
+    return RecordedEpisode(
+        ds=ds,
+        k=k,
+        metadata=m,
+        config=config,
+        scene=scene,
+        robots=robots,
+        trial=valve_trials.TrialParams(**m["trial"]),
+        frames=frames,
+        hand_target=frames[ACTION][:, columns(ds, ACTION, "operator_hand_target", _POSE, error)],
+        gripper_command=frames[ACTION][:, columns(ds, ACTION, "gripper_command", [None], error)[0]],
+    )
 
 
 def replay_episode(root: Path, k: int = 0, *, meshcat=None, progress=None) -> ReplayReport:
@@ -97,47 +190,29 @@ def replay_episode(root: Path, k: int = 0, *, meshcat=None, progress=None) -> Re
         DatasetError: no such episode, or an episode without what a replay needs.
     """
     root = Path(root)
-    ds = load_dataset(root)
-    meta = {m["episode_index"]: m for m in read_episode_metadata(root)}
-    n = int(ds.meta.total_episodes)
-    if not 0 <= k < n:
-        raise DatasetError(f"--episode {k}: {root} has {n} episode(s), numbered from 0")
-    if k not in meta:
-        raise DatasetError(f"--episode {k}: {root} has no drake-teleop metadata for it")
-    m = meta[k]
-    for key in ("experiment_yaml", "scene_yaml", "robots_yaml", "mapping_file"):
-        if key not in m:
-            raise DatasetError(f"episode {k}: its metadata has no {key} (nothing to rebuild it)")
-    config = load_config(m["experiment_yaml"], f"episode {k}: experiment_yaml")
-    scene = load_typed_text(
-        ValveSceneConfig, m["scene_yaml"], f"episode {k}: scene_yaml", what="valve scene"
-    )
-    robots = {
-        side: load_typed_text(RobotConfig, text, f"episode {k}: robots_yaml.{side}", what="robot")
-        for side, text in m["robots_yaml"].items()
-    }
+    ep = open_episode(root, k)
+    m = ep.metadata
+    if "mapping_file" not in m:
+        raise DatasetError(f"episode {k}: its metadata has no mapping_file (nothing to rebuild it)")
     mapping = load_mapping(root / m["mapping_file"])
-    trial = valve_trials.TrialParams(**m["trial"])
+    config = ep.config
     # The recorded hand plays the operator's part: no plan to follow, nothing written.
     config.operator.kind = "ideal"
     config.output = OutputConfig(use_cache=False, plots=False)
     config.record = RecordConfig()
     config.run.parallel_sides = False
 
-    frames = episode_frames(ds, k)
-    t = frames["t"]
-    target = frames[ACTION][:, _columns(ds, ACTION, "operator_hand_target", _POSE)]
-    width = frames[ACTION][:, _columns(ds, ACTION, "gripper_command", [None])[0]]
-    trajectory = HandTargetTrajectory(t, target, width)
+    frames = ep.frames
+    trajectory = HandTargetTrajectory(frames["t"], ep.hand_target, ep.gripper_command)
     t_done = float(m["metrics"]["sim_time_s"])
 
     operator_factory = playback_operator_factory(trajectory, t_done)
     metrics, _, logs = run_trial(
-        scene,
+        ep.scene,
         m["method"],
-        trial,
+        ep.trial,
         config,
-        robots=robots,
+        robots=ep.robots,
         mapping=mapping,
         fit_info=m["mapping"].get("fit") or {},
         meshcat=meshcat,
@@ -145,7 +220,7 @@ def replay_episode(root: Path, k: int = 0, *, meshcat=None, progress=None) -> Re
         progress=progress,
         operator_factory=operator_factory,
     )
-    return _compare(ds, m, k, frames, logs, metrics)
+    return _compare(ep.ds, m, k, frames, logs, metrics)
 
 
 def _logged_at(logs: dict, name: str, t: np.ndarray) -> np.ndarray:
@@ -162,14 +237,14 @@ def _compare(ds, m: dict, k: int, frames: dict, logs: dict, metrics: dict) -> Re
     t = t[keep]
     errors = {}
     for side in ("remote", "local"):
-        cols = _columns(ds, STATE, f"{side}_ee_pose", ("x", "y", "z"))
+        cols = columns(ds, STATE, f"{side}_ee_pose", ("x", "y", "z"))
         recorded = frames[STATE][keep][:, cols]
         replayed = _logged_at(logs, f"{side}_ee_pose", t)[:, :3]
         errors[side] = np.linalg.norm(replayed - recorded, axis=1)
     valves = metrics["task_valves"]
     angle_error, final = {}, {}
     for i in valves:
-        col = _columns(ds, ENVIRONMENT_STATE, f"remote_valve{i}", ("angle",))[0]
+        col = columns(ds, ENVIRONMENT_STATE, f"remote_valve{i}", ("angle",))[0]
         recorded = np.rad2deg(frames[ENVIRONMENT_STATE][keep][:, col])
         replayed = np.rad2deg(_logged_at(logs, f"remote_valve{i}_state", t)[:, 0])
         angle_error[f"valve{i}"] = float(np.abs(replayed - recorded).max())

@@ -48,20 +48,16 @@ from drake_teleop.common.errors import InputError
 from drake_teleop.mappings import FlowMapping, IterativeMapping
 from drake_teleop.mappings import quaternion as quat
 from drake_teleop.mappings.poses import Poses
-from drake_teleop.recording.dataset import load_dataset, read_episode_metadata
-from drake_teleop.recording.features import ACTION
 from drake_teleop.recording.playback import HandTargetTrajectory, playback_operator_factory
 from drake_teleop.recording.recording_config import RecordConfig
-from drake_teleop.robots.robot_config import RobotConfig
 from drake_teleop.tasks.valve import fits as valve_fits
 from drake_teleop.tasks.valve import trials as valve_trials
-from drake_teleop.tasks.valve.episodes.replay import episode_frames
+from drake_teleop.tasks.valve.episodes.replay import open_episode
 from drake_teleop.tasks.valve.experiment_config import (
     IterativeFitConfig,
     NNFitConfig,
     OutputConfig,
     fit_overrides,
-    load_config,
 )
 from drake_teleop.tasks.valve.scene.checks import check_scene
 from drake_teleop.tasks.valve.scene.config import SceneError, ValveSceneConfig
@@ -185,16 +181,6 @@ def check_valve_episode(m: dict, k: int) -> None:
         ) from None
 
 
-def _columns(ds, key: str, prefix: str, parts) -> list[int]:
-    names = list(ds.features[key]["names"])
-    try:
-        return [names.index(f"{prefix}.{p}" if p else prefix) for p in parts]
-    except ValueError:
-        raise TransportError(
-            f"the dataset's {key} has no {prefix}: not recorded by drake-teleop valve"
-        ) from None
-
-
 def load_source(root: Path, k: int = 0) -> SourceEpisode:
     """Episode ``k`` of the dataset at ``root``, checked to be a valve episode.
 
@@ -203,43 +189,23 @@ def load_source(root: Path, k: int = 0) -> SourceEpisode:
         DatasetError: not a dataset LeRobot loads.
     """
     root = Path(root)
-    ds = load_dataset(root)
-    meta = {m["episode_index"]: m for m in read_episode_metadata(root)}
-    n = int(ds.meta.total_episodes)
-    if not 0 <= k < n:
-        raise TransportError(f"--episode {k}: {root} has {n} episode(s), numbered from 0")
-    if k not in meta:
-        raise TransportError(f"--episode {k}: {root} has no drake-teleop metadata for it")
-    m = meta[k]
-    check_valve_episode(m, k)
-    config = load_config(m["experiment_yaml"], f"episode {k}: experiment_yaml")
-    scene = load_typed_text(
-        ValveSceneConfig, m["scene_yaml"], f"episode {k}: scene_yaml", what="valve scene"
-    )
-    robots = {
-        side: load_typed_text(RobotConfig, text, f"episode {k}: robots_yaml.{side}", what="robot")
-        for side, text in m["robots_yaml"].items()
-    }
-    trial = valve_trials.TrialParams(**m["trial"])
-    sc = valve_trials.perturb_scene(scene, trial)
-    frames = episode_frames(ds, k)
-    poses = frames[ACTION][:, _columns(ds, ACTION, "operator_hand_target", _POSE)]
-    widths = frames[ACTION][:, _columns(ds, ACTION, "gripper_command", [None])[0]]
+    ep = open_episode(root, k, error=TransportError, check=check_valve_episode)
+    m = ep.metadata
     return SourceEpisode(
         root=root,
         episode=k,
         metadata=m,
-        config=config,
-        scene=sc,
-        nominal=scene,
-        robots=robots,
-        trial=trial,
+        config=ep.config,
+        scene=valve_trials.perturb_scene(ep.scene, ep.trial),
+        nominal=ep.scene,
+        robots=ep.robots,
+        trial=ep.trial,
         method=m["method"],
-        t=frames["t"],
-        poses=poses,
-        widths=widths,
+        t=ep.frames["t"],
+        poses=ep.hand_target,
+        widths=ep.gripper_command,
         t_done=float(m["metrics"]["sim_time_s"]),
-        fps=int(ds.fps),
+        fps=int(ep.ds.fps),
     )
 
 
