@@ -1,6 +1,7 @@
 """``drake-teleop sweep``: spec checks, the task grid, and a real sweep on a local Dask
 cluster of two workers (results rows, resume, a failing trial, equality with ``valve``)."""
 
+import dataclasses
 import json
 import math
 import shutil
@@ -22,7 +23,11 @@ from drake_teleop.sweep.sweep_config import (
     check_spec,
     grid_key,
     load_sweep_spec,
+    sweep_plan,
 )
+from drake_teleop.tasks.pick.trials import sample_task_trials, trials_plan
+from drake_teleop.tasks.schema import TASK_DIR, load_task
+from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.experiment_config import (
     OPTIONS,
@@ -73,6 +78,26 @@ BAD_SPECS = [
     ({"grid": {"loss": [0.9], "burst": [3.0]}}, "link.channel.loss: 0.9 with bursts of 3.0"),
     ({"grid": "mu"}, "grid must be a mapping"),
     ("just text", "expected a mapping"),
+    ({"task": "no_such_task"}, "task 'no_such_task': unknown task 'no_such_task'; shipped"),
+    ({"task": "large"}, "task 'large': unknown task 'large'"),  # a scene, not a task
+    ({"task": "missing.yaml"}, "task 'missing.yaml': no task file at"),
+    ({"task": 3}, "task must be a task name, a YAML path or a list of them"),
+    ({"task": []}, "task must be a task name"),
+    ({"task": "valve", "scene": "default"}, "task and scene both given: give one"),
+    ({"task": ["valve", "pick_place"]}, "'valve' is a valve task and 'pick_place' a pick-and"),
+    ({"task": "pick_place", "valves": 1}, "valves: 'pick_place' is a pick-and-place task"),
+    (
+        {"task": "peg_in_hole", "grid": {"link.channel.delay_s": [0.1]}},
+        "grid: link.channel.delay_s cannot be swept with the pick-and-place task 'peg_in_hole'",
+    ),
+    ({"task": "pick_place", "grid": {"mu": [0.4]}}, "its runner takes only operator.speed_scale"),
+    ({"task": "pick_place", "grid": {"operator.speed_scale": [0]}}, "= 0: must be a finite num"),
+    ({"task": "pick_place", "grid": {"operator.speed_scale": [True]}}, "must be a finite number"),
+    ({"task": "pick_place", "grid": {"operator.stiffness_scale": []}}, "must be a non-empty list"),
+    ({"task": "pick_place", "methods": ["svm"]}, "unknown method 'svm'"),
+    ({"task": "pick_place", "trials": 10**9}, "3,000,000,000 pick-and-place trial(s)"),
+    ({"scene": "pick_place"}, "(a pick-and-place task: give it as task:)"),
+    ({"grid": {"operator.speed_scale": [1.2]}}, "unknown key 'operator.speed_scale'"),
 ]
 
 
@@ -419,3 +444,105 @@ def test_a_recorded_sweep_trial_is_an_episode_in_its_folder(tmp_path, capsys):
     (meta,) = read_episode_metadata(folder)
     assert meta["method"] == "direct" and meta["success"] is bool(row["all_remote_turned"])
     assert meta["trial_index"] == 0 and meta["record"]["rate_hz"] == 10.0
+
+
+def _without_scene_name(config):
+    return dataclasses.replace(config, scene=dataclasses.replace(config.scene, name=""))
+
+
+def test_a_valve_task_sweeps_exactly_as_its_scene(tmp_path):
+    base = {"methods": ["iterative", "nn", "direct"], "trials": 2, "seed": 3, "valves": 2}
+    grid = {"mu": [0.4, 0.5], "delay_ms": [0.0, 20.0]}
+    by_task = check_spec({**base, "task": "valve_large", "grid": grid}, base=ROOT)
+    by_scene = check_spec({**base, "scene": "large", "grid": grid}, base=ROOT)
+    assert by_task.runner == "valve" and by_task.scenes == ["valve_large"]
+    a, b = expand(by_task), expand(by_scene)
+    assert len(a) == len(b) == (2 * 2 + 2 + 2) * 2
+    for x, y in zip(a, b, strict=True):
+        assert (x["method"], x["point"], x["trial"]) == (y["method"], y["point"], y["trial"])
+        assert x["fit_options"] == y["fit_options"]
+        # The same trial config; only the scene's reference differs.
+        assert x["config"].scene.name == "valve_large" and y["config"].scene.name == "large"
+        assert _without_scene_name(x["config"]) == _without_scene_name(y["config"])
+    # The task's scene is the shipped scene (its name aside).
+    task_scene = valve_scene.load_scene("valve_large")
+    assert dataclasses.replace(task_scene, name="large") == valve_scene.load_scene("large")
+    # task: and scene: naming the task are the same sweep (a folder of one resumes the other).
+    assert by_task.as_dict() == check_spec({**base, "scene": "valve_large", "grid": grid}).as_dict()
+    # A task file, relative to the spec's folder, and a list.
+    (tmp_path / "mine.yaml").write_text((TASK_DIR / "valve_large.yaml").read_text())
+    (tmp_path / "spec.yaml").write_text("task: [mine.yaml, valve]\nmethods: [direct]\n")
+    spec = load_sweep_spec(tmp_path / "spec.yaml")
+    assert spec.scenes == [str(tmp_path / "mine.yaml"), "valve"]
+    assert valve_scene.load_scene(spec.scenes[0]) == task_scene
+
+
+def test_a_pick_task_sweep_has_the_run_commands_trials_and_scales_them_by_the_grid():
+    spec = check_spec(
+        {
+            "task": "peg_in_hole",
+            "methods": ["direct", "iterative"],
+            "trials": 3,
+            "seed": 7,
+            "grid": {"operator.speed_scale": [1.0, 1.5], "operator.stiffness_scale": [2.0]},
+        },
+        base=ROOT,
+    )
+    assert spec.runner == "pick" and spec.as_dict()["task"] == ["peg_in_hole"]
+    assert "scene" not in spec.as_dict() and "valves" not in spec.as_dict()
+    tasks = expand(spec)
+    assert len(tasks) == 2 * 2 * 3 and len({t["trial_id"] for t in tasks}) == len(tasks)
+    drawn = sample_task_trials(3, 7)  # drake-teleop run peg_in_hole --trials 3 --seed 7
+    for t in tasks:
+        assert t["config"] is None and _fit_key(t) is None  # each trial fits its own
+        d = drawn[t["trial"]]
+        p = t["pick"]
+        assert p["seed"] == d.seed and p["position_noise_m"] == d.position_noise_m
+        speed = t["point"]["operator.speed_scale"]
+        assert p["operator_speed_scale"] == pytest.approx(d.operator_speed_scale * speed)
+        assert p["operator_stiffness_scale"] == pytest.approx(d.operator_stiffness_scale * 2.0)
+    # Its plan: the task's nominal simulated time per trial.
+    plan = sweep_plan(spec)
+    one = trials_plan(load_task("peg_in_hole"), "x", 1).amount
+    assert plan.amount == pytest.approx(len(tasks) * one)
+
+
+def test_a_pick_sweep_refuses_record_in_one_line(tmp_path, capsys):
+    spec = tmp_path / "s.yaml"
+    spec.write_text("task: pick_place\nmethods: [direct]\n")
+    out = tmp_path / "out"
+    assert cli.main(["sweep", str(spec), "--out", str(out), "--record"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--record:" in err and "pick-and-place task" in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_pick_task_sweep_on_one_worker_aggregates_its_placement_error(tmp_path, capsys):
+    spec = tmp_path / "peg.yaml"
+    spec.write_text("name: peg\ntask: peg_in_hole\nmethods: [direct]\ntrials: 1\n")
+    out = tmp_path / "out"
+    argv = ["sweep", str(spec), "--out", str(out), "--workers", "1", "--no-progress"]
+    assert cli.main(argv) == 0, capsys.readouterr()
+    (row,) = pd.read_parquet(out / "results.parquet").to_dict("records")
+    assert row["status"] == "ok" and row["scene"] == "peg_in_hole" and row["method"] == "direct"
+    # The trial's folder holds the pick-and-place runner's summary of its one trial.
+    folder = out / "trials" / f"direct-000-{row['trial_id']}"
+    trial = json.loads((folder / "summary.json").read_text())
+    assert trial["runner"] == "pick-and-place" and trial["trial_counts"]["ok"] == 1
+    metrics = trial["trial_metrics"]["direct"][0]
+    assert row["placement_error_m"] == metrics["placement_error_m"]
+    (group,) = json.loads((out / "aggregate.json").read_text())
+    s = group["summary"]
+    assert group["ok"] == 1 and group["failed"] == 0
+    # The nominal peg goes into its hole: within the task's tolerance, not exactly.
+    assert 0.0 < s["placement_error_m"]["mean"] == metrics["placement_error_m"] < 0.01
+    assert s["success_rate"] == float(metrics["success"])
+    assert s["duration_s"]["mean"] == metrics["duration_s"] > 0
+    assert s["interaction_force_n"]["mean"] == metrics["interaction_force_n"] > 0
+    table = (out / "aggregate.md").read_text()
+    assert "| task | method | ok | failed |" in table and "remote placement error (m)" in table
+    assert "| peg_in_hole | direct | 1 | 0 |" in table
+    # Run again: nothing to do, the aggregate the same.
+    assert cli.main(argv) == 0
+    assert "1 already done" in capsys.readouterr().out

@@ -1,4 +1,4 @@
-"""``drake-teleop sweep``: a study of many valve trials on a Dask cluster."""
+"""``drake-teleop sweep``: a study of many valve or pick-and-place trials on a Dask cluster."""
 
 from __future__ import annotations
 
@@ -15,9 +15,8 @@ from drake_teleop.common.plan import announce
 from drake_teleop.recording.dataset import check_lerobot
 from drake_teleop.sweep.sweep import run_sweep
 from drake_teleop.sweep.sweep_config import load_sweep_spec, sweep_plan
-from drake_teleop.tasks.valve import scene as valve_scene
 
-HELP = "run a study (scenes x methods x grid x trials) of valve trials on a Dask cluster"
+HELP = "run a study (tasks x methods x grid x trials) of valve or pick-and-place trials on Dask"
 
 EPILOG = (
     "Rerunning with the same --out resumes: finished trials are not run again. "
@@ -76,11 +75,14 @@ def run(args: argparse.Namespace) -> int:
     # Bad input raises InputError (SweepSpecError, SweepFolderError, RecordOptionError,
     # DatasetError): one line, exit 2.
     record = record_config_from_args(args)
+    spec = load_sweep_spec(args.spec, limits=not args.no_limits)
+    if record.active and spec.runner == "pick":
+        raise InputError(
+            f"--record: {args.spec} sweeps a pick-and-place task; a sweep records valve trials only"
+        )
     if record.active:
         check_lerobot()  # here: on the workers every trial would fail for it
-    spec = load_sweep_spec(args.spec, limits=not args.no_limits)
-    scenes = [(ref, valve_scene.load_scene(ref)) for ref in spec.scenes]
-    announce(sweep_plan(spec, scenes, workers=1 if args.address else args.workers))
+    announce(sweep_plan(spec, workers=1 if args.address else args.workers))
     out = args.out if args.out is not None else Path("runs") / f"sweep-{spec.name}"
     if args.cache_dir is not None:  # made by the workers: a bad one would fail every trial
         check_out_dir(args.cache_dir, option="--cache-dir")

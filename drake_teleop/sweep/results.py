@@ -11,6 +11,7 @@ from pathlib import Path
 from drake_teleop.common.errors import InputError
 from drake_teleop.common.out_dir import check_out_dir, make_out_dir
 from drake_teleop.sweep.sweep_config import SweepSpec
+from drake_teleop.tasks.pick.trials import summarize_task
 from drake_teleop.tasks.valve.metrics import summarize
 
 #: Columns every row has, before the grid and the metrics.
@@ -23,6 +24,18 @@ AGGREGATE_METRICS = (
     ("success_rate", "success rate"),
     ("real_time_factor", "real-time factor"),
 )
+#: A pick-and-place sweep's (``summarize_task`` keys of the pick-and-place summary).
+PICK_AGGREGATE_METRICS = (
+    ("duration_s", "duration (s)"),
+    ("interaction_force_n", "operator force (N)"),
+    ("placement_error_m", "remote placement error (m)"),
+    ("success_rate", "success rate"),
+)
+
+
+def aggregate_metrics(spec: SweepSpec) -> tuple[tuple[str, str], ...]:
+    """The ``(summary key, label)`` pairs of the aggregate of ``spec``'s runner."""
+    return PICK_AGGREGATE_METRICS if spec.runner == "pick" else AGGREGATE_METRICS
 
 
 class SweepFolderError(InputError):
@@ -120,8 +133,11 @@ def _trial_metrics(out: Path, row: dict) -> dict | None:
 
 
 def aggregate(out: Path, spec: SweepSpec, results: Results) -> list[dict]:
-    """Per scene, method and grid point: the valve summary (``summarize``, the same
-    statistics ``drake-teleop valve`` prints) of its finished trials."""
+    """Per scene (task), method and grid point: the valve summary (``summarize``, the same
+    statistics ``drake-teleop valve`` prints) of its finished trials, or a pick-and-place
+    sweep's the pick-and-place summary (``summarize_task``, as ``drake-teleop run TASK``
+    writes: ``success_rate``, ``duration_s``, ``interaction_force_n``,
+    ``placement_error_m``...)."""
 
     groups: dict[tuple, dict] = {}
     for row in results.rows:
@@ -141,17 +157,21 @@ def aggregate(out: Path, spec: SweepSpec, results: Results) -> list[dict]:
         if metrics is None:
             g["failed"] += 1
         else:
+            if spec.runner == "pick":  # its folder's runner ran it as trial 0 of one
+                metrics = {**metrics, "trial_index": int(row["trial"])}
             g["metrics"].append((int(row["trial"]), metrics))
     rows = []
     for g in groups.values():
         trials = [m for _, m in sorted(g["metrics"], key=lambda x: x[0])]
-        summary = summarize(g["method"], trials) if trials else None
+        summarized = summarize_task if spec.runner == "pick" else summarize
+        summary = summarized(g["method"], trials) if trials else None
         rows.append(
             {
                 **{k: g[k] for k in ("scene", "method", "point", "failed")},
                 "ok": len(trials),
                 "summary": summary,
-                "force_by_phase_n": phase_forces(trials),
+                # The pick-and-place runner's script has no phases.
+                "force_by_phase_n": phase_forces(trials) if spec.runner == "valve" else {},
             }
         )
     return rows
@@ -207,12 +227,18 @@ def write_aggregate(
         "rows": len(results.rows),
     }
     axes = list(spec.grid)
-    head = ["scene", "method", *axes, "ok", "failed", *(label for _, label in AGGREGATE_METRICS)]
+    metrics = aggregate_metrics(spec)
+    first = "scene" if spec.runner == "valve" else "task"
+    head = [first, "method", *axes, "ok", "failed", *(label for _, label in metrics)]
     lines = [
         f"# Sweep {spec.name}: mean +- std per method and grid point",
         "",
         f"{spec.trials} trial(s) per method and grid point, seed {spec.seed}, "
-        f"valves {spec.valves or 'all'}.",
+        + (
+            f"valves {spec.valves or 'all'}."
+            if spec.runner == "valve"
+            else "pick-and-place runner, ideal scripted operator."
+        ),
         "",
         *(
             [
@@ -234,7 +260,7 @@ def write_aggregate(
             *(str(r["point"].get(a, "-")) for a in axes),
             str(r["ok"]),
             str(r["failed"]),
-            *(_fmt(s.get(key)) for key, _ in AGGREGATE_METRICS),
+            *(_fmt(s.get(key)) for key, _ in metrics),
         ]
         lines.append("| " + " | ".join(cells) + " |")
     lines += _phase_table(rows, axes)
@@ -288,10 +314,9 @@ def _plots(out: Path, spec: SweepSpec, rows: list[dict]) -> list[Path]:
     import numpy as np
 
     paths = []
+    metrics = aggregate_metrics(spec)
     for axis in [a for a, v in spec.grid.items() if len(v) > 1]:
-        fig, axs = plt.subplots(
-            1, len(AGGREGATE_METRICS), figsize=(4 * len(AGGREGATE_METRICS), 3.4)
-        )
+        fig, axs = plt.subplots(1, len(metrics), figsize=(4 * len(metrics), 3.4))
         for method in spec.methods:
             mine = [
                 r for r in rows if r["method"] == method and r["summary"] and axis in r["point"]
@@ -299,7 +324,7 @@ def _plots(out: Path, spec: SweepSpec, rows: list[dict]) -> list[Path]:
             if not mine:
                 continue
             values = [v for v in spec.grid[axis] if any(r["point"][axis] == v for r in mine)]
-            for ax, (key, label) in zip(axs, AGGREGATE_METRICS, strict=True):
+            for ax, (key, label) in zip(axs, metrics, strict=True):
                 means = []
                 for v in values:
                     stats = [r["summary"].get(key) for r in mine if r["point"][axis] == v]
@@ -363,10 +388,12 @@ def compare_summaries(a, b, path: str = "") -> tuple[list[str], int]:
 __all__ = [
     "AGGREGATE_METRICS",
     "ID_COLUMNS",
+    "PICK_AGGREGATE_METRICS",
     "CLOCK_FIELDS",
     "Results",
     "SweepFolderError",
     "aggregate",
+    "aggregate_metrics",
     "check_folder",
     "compare_summaries",
     "phase_forces",

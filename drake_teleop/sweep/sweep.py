@@ -1,7 +1,8 @@
 """Studies at scale: a sweep's trials on a Dask cluster, results as they finish, resume.
 
-Each trial is one ``run_experiment`` call for one method, grid point and trial index, in a
-folder of its own, run as a task on a Dask worker process (a ``LocalCluster`` of
+Each trial is one ``run_experiment`` call for one method, grid point and trial index (a
+pick-and-place sweep's: one :func:`~drake_teleop.tasks.pick_trials.run_task_trials` call of
+one trial), in a folder of its own, run as a task on a Dask worker process (a ``LocalCluster`` of
 ``workers`` processes by default, an existing scheduler when given its address). The
 client appends one row per finished trial to ``results.csv`` and ``results.parquet``;
 rerunning into the same folder skips the trials whose rows exist. NN mappings are fitted
@@ -17,6 +18,7 @@ trials finish and task dependencies give the once-per-variant NN fits.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import json
 import os
@@ -32,6 +34,8 @@ from drake_teleop.sweep.results import (
     write_aggregate,
 )
 from drake_teleop.sweep.sweep_config import SweepSpec
+from drake_teleop.tasks.pick import trials as pick_trials
+from drake_teleop.tasks.schema import load_task, task_path
 from drake_teleop.tasks.valve import fits as valve_fits
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trials as valve_trials
@@ -54,13 +58,17 @@ def _trial_id(task: dict) -> str:
 
 
 def expand(spec: SweepSpec) -> list[dict]:
-    """The sweep's trials, in a stable order: scene, method, grid point, trial index.
+    """The sweep's trials, in a stable order: scene (task), method, grid point, trial index.
 
-    Each task holds its trial's whole ``config``
+    Each task of a valve sweep holds its trial's whole ``config``
     (:class:`~drake_teleop.tasks.valve.experiment_config.ValveExperimentConfig`, the
     output folder set when it runs) and, in ``fit_options``, its method's fit settings
-    that differ from the defaults.
+    that differ from the defaults; each of a pick-and-place sweep its trial's
+    :class:`~drake_teleop.tasks.pick_trials.TaskTrialParams` (``pick``, as a dict; its
+    ``config`` is ``None``).
     """
+    if spec.runner == "pick":
+        return _expand_pick(spec)
     tasks = []
     for scene in spec.scenes:
         for method in spec.methods:
@@ -88,9 +96,35 @@ def expand(spec: SweepSpec) -> list[dict]:
     return tasks
 
 
+def _expand_pick(spec: SweepSpec) -> list[dict]:
+    tasks = []
+    for ref in spec.scenes:
+        for method in spec.methods:
+            for point in spec.points(method):
+                for k in range(spec.trials):
+                    task = {
+                        "sweep": spec.name,
+                        "runner": "pick",
+                        "scene": ref,
+                        "method": method,
+                        "point": point,
+                        "trial": k,
+                        "seed": spec.seed,
+                        "trials": spec.trials,
+                        "valves": None,
+                        "config": None,
+                        "pick": dataclasses.asdict(spec.pick_trial(point, k)),
+                        "fit_options": {method: {}},
+                    }
+                    task["trial_id"] = _trial_id(task)
+                    tasks.append(task)
+    return tasks
+
+
 def _fit_key(task: dict) -> str | None:
     """Tasks with the same key share one NN fit (scene variant and fit settings)."""
-    if task["method"] != "nn":
+    # The pick-and-place runner fits its mapping in the trial (it has no mapping cache).
+    if task["method"] != "nn" or task.get("runner") == "pick":
         return None
     key = {k: task[k] for k in ("scene", "trial", "seed", "trials", "fit_options")}
     return hashlib.sha1(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()
@@ -130,6 +164,9 @@ def run_task(task: dict, out: str, cache_dir: str, _fitted=None) -> dict:
         **{f"grid.{k}": _cell(v) for k, v in task["point"].items()},
     }
     try:
+        if task.get("runner") == "pick":
+            row.update(_run_pick(task, folder))
+            return _finished(row, t0, started_at)
         row["seed"] = valve_trials.trial_at(task["trial"], task["seed"]).seed
         config = copy.deepcopy(task["config"])
         config.output.out = str(folder)
@@ -155,11 +192,52 @@ def run_task(task: dict, out: str, cache_dir: str, _fitted=None) -> dict:
         row["status"] = "failed"
         row["error"] = f"{type(e).__name__}: {' '.join(str(e).split()) or '(no message)'}"
         (folder / "traceback.txt").write_text(traceback.format_exc())
+    return _finished(row, t0, started_at)
+
+
+def _finished(row: dict, t0: float, started_at: float) -> dict:
     row["wall_s"] = time.perf_counter() - t0
     row["worker"] = _worker_name()
     row["started_at"] = started_at
     row["finished_at"] = time.time()
     return row
+
+
+#: Metrics of a pick-and-place trial kept in its row (the per-predicate verdicts stay in
+#: its folder's ``summary.json``).
+PICK_ROW_METRICS = (
+    "success",
+    "placement_error_m",
+    "placement_error_deg",
+    "duration_s",
+    "operator_done",
+    "interaction_force_n",
+    "force_std_n",
+)
+
+
+def _run_pick(task: dict, folder: Path) -> dict:
+    """One pick-and-place trial into ``folder`` (its ``summary.json``, the runner's);
+    the row's status, error and metrics."""
+    path = task_path(task["scene"])
+    trial = pick_trials.TaskTrialParams(**task["pick"])
+    summary = pick_trials.run_task_trials(
+        load_task(path),
+        [task["method"]],
+        [trial],
+        folder,
+        base=path.parent,
+        task_file=str(path),
+        seed=task["seed"],
+        progress=False,
+    )
+    (record,) = summary["trials"]
+    out = {"seed": trial.seed}
+    if record["status"] != "ok":
+        # A trial that raised (its error in one line) or was stopped.
+        return {**out, "status": "failed", "error": record.get("error") or record["status"]}
+    metrics = summary["trial_metrics"][task["method"]][0]
+    return {**out, **{k: metrics[k] for k in PICK_ROW_METRICS}}
 
 
 def _warm_up() -> None:

@@ -1,8 +1,13 @@
 """The spec of a study: ``drake-teleop sweep SPEC.yaml`` (see :mod:`.sweep`).
 
-A spec names the scene(s), the methods, the trials per method and grid point, the seed
-the trials derive from, how many valves to turn, and a grid: a Cartesian product of
-fields of the valve experiment's config
+A spec names the task(s) (``task:``, a shipped task's name or a task file; the older
+``scene:`` names valve scenes), the methods, the trials per method and grid point, the
+seed the trials derive from, how many valves to turn, and a grid. A valve task runs
+through the valve experiment exactly as its scene does (``task: valve_large`` is
+``scene: large``); a pick-and-place task (``pick_place``, ``peg_in_hole``) through the
+pick-and-place runner (:mod:`drake_teleop.tasks.pick.trials`), whose grid takes only
+:data:`PICK_GRID` (one sweep runs one runner). A valve sweep's grid is a Cartesian
+product of fields of the valve experiment's config
 (:class:`~drake_teleop.tasks.valve.experiment_config.ValveExperimentConfig`), each key a
 path in it (``fit.iterative.mu``, ``link.channel.delay_s``, ``operator.kind``).
 :func:`load_sweep_spec` checks all of it against the config's dataclasses and checks and
@@ -22,6 +27,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import itertools
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -33,6 +39,10 @@ from drake_teleop.common.config_paths import (
 )
 from drake_teleop.common.errors import InputError
 from drake_teleop.common.plan import Plan, check_plan
+from drake_teleop.tasks.pick import trials as pick_trials
+from drake_teleop.tasks.runner_choice import task_runner
+from drake_teleop.tasks.schema import load_task, task_path
+from drake_teleop.tasks.schema.config import TaskError
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve import trials as valve_trials
 from drake_teleop.tasks.valve.config_checks import validate_config
@@ -49,7 +59,17 @@ from drake_teleop.tasks.valve.fits import METHODS
 from drake_teleop.tasks.valve.scene.config import SceneError
 
 #: Top-level keys of a spec and what they hold.
-SPEC_KEYS = ("name", "scene", "methods", "trials", "seed", "valves", "grid")
+SPEC_KEYS = ("name", "task", "scene", "methods", "trials", "seed", "valves", "grid")
+
+#: The grid keys of a pick-and-place sweep and what each multiplies in every trial (the
+#: runner takes the operator's speed and stiffness; the valve experiment's config paths
+#: are not its).
+PICK_GRID = {
+    "operator.speed_scale": "the operator's speed (> 1 is faster; each trial's drawn "
+    "speed scale times it)",
+    "operator.stiffness_scale": "the operator's hand stiffness (each trial's drawn "
+    "stiffness scale times it; damping by its square root)",
+}
 
 #: Config paths (or their prefixes, ending in ``.``) a grid cannot vary: the spec's top
 #: level sets them, or they concern one interactive run rather than a trial.
@@ -57,7 +77,7 @@ _NOT_SWEEPABLE_PATHS = {
     "methods": "use the top-level 'methods'",
     "trials": "use the top-level 'trials'",
     "seed": "use the top-level 'seed'",
-    "scene.name": "use the top-level 'scene' (a list sweeps scenes)",
+    "scene.name": "use the top-level 'task' (a list sweeps tasks)",
     "scene.valves": "use the top-level 'valves'",
     "output.out": "the sweep writes each trial's folder itself",
     "output.force": "the sweep writes each trial's folder itself",
@@ -132,6 +152,47 @@ class GridKey:
             set_path(config, path, copy.deepcopy(v))
 
 
+@dataclass(frozen=True)
+class PickGridKey:
+    """What one grid key of a pick-and-place sweep sets (:data:`PICK_GRID`).
+
+    Attributes:
+        name: the key, one of :data:`PICK_GRID`.
+    """
+
+    name: str
+
+    def applies_to(self, method: str) -> bool:
+        """Every method's trials have an operator."""
+        return True
+
+    def set(self, trial: pick_trials.TaskTrialParams, value) -> None:
+        """Multiplies ``trial``'s (in place) operator scale by ``value``."""
+        field_name = "operator_" + self.name.split(".", 1)[1]
+        setattr(trial, field_name, getattr(trial, field_name) * float(value))
+
+
+def pick_grid_key(key, task: str) -> PickGridKey:
+    """The :class:`PickGridKey` a pick-and-place sweep's grid key names.
+
+    Raises:
+        SweepSpecError: not one of :data:`PICK_GRID` (the key named, and ``task``).
+    """
+    if key not in PICK_GRID:
+        raise SweepSpecError(
+            f"grid: {key} cannot be swept with the pick-and-place task {task!r}: its runner "
+            f"takes only {', '.join(PICK_GRID)} (the valve experiment's config paths are "
+            "the valve runner's)"
+        )
+    return PickGridKey(key)
+
+
+def _check_pick_value(key: str, value) -> None:
+    ok = isinstance(value, int | float) and not isinstance(value, bool)
+    if not ok or not math.isfinite(value) or value <= 0:
+        raise SweepSpecError(f"grid: {key} = {value!r}: must be a finite number > 0")
+
+
 def _not_sweepable(path: str) -> str | None:
     for prefix, why in _NOT_SWEEPABLE_PATHS.items():
         if path == prefix or (prefix.endswith(".") and path.startswith(prefix)):
@@ -173,16 +234,21 @@ class SweepSpec:
 
     Attributes:
         name: the study's name.
-        scenes: shipped scene names or YAML paths (relative paths resolved against the
-            spec file's folder).
+        scenes: what the trials run on: a valve sweep's scene or valve task references
+            (shipped names or YAML paths, relative paths resolved against the spec file's
+            folder), a pick-and-place sweep's task references (the same).
         methods: a subset of :data:`~drake_teleop.tasks.valve.fits.METHODS`.
         trials: trials per method and grid point; trial ``k`` has the parameters that
-            ``drake-teleop valve --trials <trials> --seed <seed>`` gives its trial ``k``.
+            ``drake-teleop valve --trials <trials> --seed <seed>`` (``drake-teleop run
+            TASK``) gives its trial ``k``.
         seed: the seed the trials derive from.
-        valves: turn the first ``valves`` valves (``None``: all).
+        valves: turn the first ``valves`` valves (``None``: all; valve sweeps only).
         grid: ``{key: [values]}`` as the spec states it; a key is a config path or an
-            alias (:data:`ALIASES`).
-        keys: ``{key: GridKey}``, what each grid key sets.
+            alias (:data:`ALIASES`), or for a pick-and-place sweep one of
+            :data:`PICK_GRID`.
+        keys: ``{key: GridKey | PickGridKey}``, what each grid key sets.
+        runner: ``"valve"`` (the valve experiment) or ``"pick"`` (the pick-and-place
+            runner), one of :data:`~drake_teleop.tasks.runner_choice.RUNNERS`.
     """
 
     name: str
@@ -192,7 +258,8 @@ class SweepSpec:
     seed: int = 0
     valves: int | None = None
     grid: dict[str, list] = field(default_factory=dict)
-    keys: dict[str, GridKey] = field(default_factory=dict)
+    keys: dict[str, GridKey | PickGridKey] = field(default_factory=dict)
+    runner: str = "valve"
 
     def points(self, method: str) -> list[dict]:
         """The grid points ``method`` runs: the product over the keys that apply to it
@@ -205,7 +272,9 @@ class SweepSpec:
 
     def config(self, scene: str, method: str, point: dict) -> ValveExperimentConfig:
         """The config of ``method``'s trials at grid ``point`` on ``scene`` (no plots;
-        the output folder is the trial's, set when it runs)."""
+        the output folder is the trial's, set when it runs). Valve sweeps only."""
+        if self.runner != "valve":
+            raise ValueError(f"a {self.runner} sweep's trials have no valve config")
         config = ValveExperimentConfig(
             scene=SceneChoiceConfig(name=scene, valves=self.valves),
             methods=[method],
@@ -217,17 +286,34 @@ class SweepSpec:
             self.keys[key].set(config, value)
         return config
 
+    def pick_trial(self, point: dict, k: int) -> pick_trials.TaskTrialParams:
+        """Trial ``k`` of a pick-and-place sweep at grid ``point``: the trial ``drake-teleop
+        run TASK --trials <trials> --seed <seed>`` gives its trial ``k``, its operator
+        scales multiplied by the point's."""
+        if self.runner != "pick":
+            raise ValueError("a valve sweep's trials are valve configs (config)")
+        # Trial k is the same for any count, so only the first k + 1 are drawn.
+        trial = pick_trials.sample_task_trials(k + 1, self.seed)[k]
+        for key, value in point.items():
+            self.keys[key].set(trial, value)
+        return trial
+
     def as_dict(self) -> dict:
-        """The spec as its YAML would state it (scenes as resolved)."""
-        return {
-            "name": self.name,
-            "scene": list(self.scenes),
+        """The spec as its YAML would state it (scenes or tasks as resolved; a valve task
+        as its scene, so that ``task:`` and ``scene:`` naming it are the same sweep)."""
+        head = {"name": self.name}
+        if self.runner == "valve":
+            head |= {"scene": list(self.scenes)}
+        else:
+            head |= {"task": list(self.scenes)}
+        tail = {
             "methods": list(self.methods),
             "trials": self.trials,
             "seed": self.seed,
-            "valves": self.valves,
-            "grid": {k: list(v) for k, v in self.grid.items()},
         }
+        if self.runner == "valve":
+            tail["valves"] = self.valves
+        return {**head, **tail, "grid": {k: list(v) for k, v in self.grid.items()}}
 
 
 def _int(value, key: str, low: int) -> int:
@@ -255,23 +341,15 @@ def check_spec(
     name = raw.get("name", "sweep")
     if not isinstance(name, str) or not name or "/" in name:
         raise SweepSpecError(f"name must be a non-empty string without '/', got {name!r}")
-    scenes = raw.get("scene", "default")
-    scenes = [scenes] if isinstance(scenes, str) else scenes
-    if not isinstance(scenes, list) or not scenes or not all(isinstance(s, str) for s in scenes):
+    if "task" in raw and "scene" in raw:
         raise SweepSpecError(
-            f"scene must be a scene name, a YAML path or a list of them, got {scenes!r}"
+            "task and scene both given: give one (task: a task's name or file, or a list; "
+            "scene: the valve scenes of older specs)"
         )
-    resolved = []
-    for s in scenes:
-        path = Path(s)
-        if path.suffix in (".yaml", ".yml") and not path.is_absolute() and base is not None:
-            path = base / path
-        ref = str(path) if path.suffix in (".yaml", ".yml") else s
-        try:
-            scene = valve_scene.load_scene(ref)
-        except SceneError as e:
-            raise SweepSpecError(f"scene {s!r}: {e}") from None
-        resolved.append((ref, scene))
+    if "task" in raw:
+        runner, resolved = _resolve_tasks(raw["task"], base)
+    else:
+        runner, resolved = "valve", _resolve_scenes(raw.get("scene", "default"), base)
     methods = raw.get("methods", list(METHODS))
     methods = [methods] if isinstance(methods, str) else methods
     if not isinstance(methods, list) or not methods:
@@ -286,6 +364,10 @@ def check_spec(
     trials = _int(raw.get("trials", 1), "trials", 1)
     seed = _int(raw.get("seed", 0), "seed", 0)
     valves = raw.get("valves")
+    if valves is not None and runner == "pick":
+        raise SweepSpecError(
+            f"valves: {resolved[0][0]!r} is a pick-and-place task, which turns no valves"
+        )
     if valves is not None:
         valves = _int(valves, "valves", 1)
         for ref, scene in resolved:
@@ -298,10 +380,13 @@ def check_spec(
         raise SweepSpecError(f"grid must be a mapping of key -> list of values, got {grid!r}")
     keys = {}
     for key, values in grid.items():
-        gk = grid_key(key)
+        gk = grid_key(key) if runner == "valve" else pick_grid_key(key, resolved[0][0])
         if not isinstance(values, list) or not values:
             raise SweepSpecError(f"grid: {key} must be a non-empty list of values, got {values!r}")
         for v in values:  # each value alone, for a message that names it
+            if runner == "pick":
+                _check_pick_value(key, v)
+                continue
             config = ValveExperimentConfig()
             try:
                 gk.set(config, v)
@@ -320,14 +405,94 @@ def check_spec(
         valves=valves,
         grid=dict(grid),
         keys=keys,
+        runner=runner,
     )
     if limits:
         try:
             check_plan(sweep_plan(spec, resolved))
         except InputError as e:
             raise SweepSpecError(str(e)) from None
-    _check_points(spec, resolved)
+    if runner == "valve":
+        _check_points(spec, resolved)
     return spec
+
+
+def _refs(value, key: str, what: str) -> list[str]:
+    refs = [value] if isinstance(value, str) else value
+    if not isinstance(refs, list) or not refs or not all(isinstance(r, str) for r in refs):
+        raise SweepSpecError(f"{key} must be {what}, a YAML path or a list of them, got {value!r}")
+    return refs
+
+
+def _relative_to(ref: str, base: Path | None) -> str:
+    """A YAML path relative to the spec file's folder; a name as it is."""
+    path = Path(ref)
+    if path.suffix not in (".yaml", ".yml"):
+        return ref
+    if not path.is_absolute() and base is not None:
+        path = base / path
+    return str(path)
+
+
+def _resolve_scenes(value, base: Path | None) -> list[tuple[str, object]]:
+    """``scene:``'s ``(ref, scene)`` pairs: valve scenes, or valve tasks as their scenes."""
+    resolved = []
+    for s in _refs(value, "scene", "a scene name"):
+        ref = _relative_to(s, base)
+        try:
+            scene = valve_scene.load_scene(ref)
+        except SceneError as e:
+            hint = ""
+            try:
+                pick_trials.check_runnable(load_task(task_path(ref)))
+                hint = " (a pick-and-place task: give it as task:)"
+            except TaskError:
+                pass
+            raise SweepSpecError(f"scene {s!r}: {e}{hint}") from None
+        resolved.append((ref, scene))
+    return resolved
+
+
+def _resolve_tasks(value, base: Path | None) -> tuple[str, list[tuple[str, object]]]:
+    """``task:``'s runner and ``(ref, what it runs)`` pairs: a valve task's scene
+    reference and scene, or a pick-and-place task's reference and ``(task, file)``.
+
+    Raises:
+        SweepSpecError: an unknown task, a bad task file, a task neither runner takes, or
+            valve and pick-and-place tasks in one sweep.
+    """
+    resolved = []
+    runners = {}
+    for t in _refs(value, "task", "a task name"):
+        ref = _relative_to(t, base)
+        try:
+            path = task_path(ref)
+            task = load_task(path)
+        except TaskError as e:
+            raise SweepSpecError(f"task {t!r}: {e}") from None
+        try:
+            runner = task_runner(task)
+        except TaskError as e:
+            raise SweepSpecError(f"task {t!r}: {e}") from None
+        if runner == "pick":
+            runners.setdefault("pick", t)
+            resolved.append((ref, (task, path)))
+            continue
+        # A shipped valve task is named as it is; a scene of the same name would take its
+        # place in load_scene, so such a task goes by its file.
+        scene_ref = str(path) if ref in valve_scene.scene_names() else ref
+        try:
+            scene = valve_scene.load_scene(scene_ref)
+        except SceneError as e:
+            raise SweepSpecError(f"task {t!r}: {e}") from None
+        runners.setdefault("valve", t)
+        resolved.append((scene_ref, scene))
+    if len(runners) > 1:
+        raise SweepSpecError(
+            f"task: {runners['valve']!r} is a valve task and {runners['pick']!r} a "
+            "pick-and-place task: one sweep runs one runner (give each its own spec)"
+        )
+    return next(iter(runners)), resolved
 
 
 #: The most simulated seconds of trials a sweep plans without --no-limits: ~116 days of
@@ -348,20 +513,49 @@ def planned_trials(spec: SweepSpec) -> int:
     return per_scene * spec.trials * len(spec.scenes)
 
 
-def sweep_plan(spec: SweepSpec, scenes, workers: int = 1) -> Plan:
-    """The plan of ``spec`` (``scenes``: its ``(ref, scene)`` pairs, for their valve
-    counts), run on ``workers`` workers."""
-    valves = max(spec.valves or len(scene.local.valves) for _, scene in scenes)
+def sweep_plan(spec: SweepSpec, scenes=None, workers: int = 1) -> Plan:
+    """The plan of ``spec`` run on ``workers`` workers (``scenes``: its ``(ref, scene)``
+    pairs, for a valve sweep's valve counts; default: loaded from its references)."""
     grid = " x ".join(f"{len(v)} {k}" for k, v in spec.grid.items())
-    return valve_trials.trials_plan(
-        f"{len(spec.scenes)} scene(s) x {len(spec.methods)} method(s)"
+    what = (
+        f"{len(spec.scenes)} {'scene' if spec.runner == 'valve' else 'task'}(s) x "
+        f"{len(spec.methods)} method(s)"
         + (f" x grid ({grid})" if grid else "")
-        + f" x trials {spec.trials}",
+        + f" x trials {spec.trials}"
+    )
+    if spec.runner == "pick":
+        return _pick_plan(spec, what, workers)
+    if scenes is None:
+        scenes = [(ref, valve_scene.load_scene(ref)) for ref in spec.scenes]
+    valves = max(spec.valves or len(scene.local.valves) for _, scene in scenes)
+    return valve_trials.trials_plan(
+        what,
         planned_trials(spec),
         valves,
         limit=SWEEP_LIMIT_SIMULATED_S,
         why="about 116 days of one core",
         workers=workers,
+    )
+
+
+def _pick_plan(spec: SweepSpec, what: str, workers: int) -> Plan:
+    """A pick-and-place sweep's plan: each task's nominal simulated time per trial
+    (:func:`~drake_teleop.tasks.pick_trials.trials_plan`) times its trials."""
+    per_task = planned_trials(spec) // len(spec.scenes)
+    simulated = 0.0
+    for ref in spec.scenes:
+        path = task_path(ref)
+        simulated += pick_trials.trials_plan(load_task(path), what, per_task, path.parent).amount
+    rate = pick_trials.WALL_S_PER_SIMULATED_S
+    per_worker = f" on {workers} workers" if workers > 1 else ""
+    return Plan(
+        what=f"{what} = {planned_trials(spec):,} pick-and-place trial(s)",
+        amount=simulated,
+        unit="simulated s",
+        limit=SWEEP_LIMIT_SIMULATED_S,
+        why="about 116 days of one core",
+        wall_s=simulated * rate / max(1, workers),
+        rate=f"at ~{rate:g} wall s per simulated s{per_worker}, plus the fits",
     )
 
 
@@ -405,13 +599,16 @@ def load_sweep_spec(path, *, limits: bool = True) -> SweepSpec:
 __all__ = [
     "ALIASES",
     "CONFIG_PATHS",
+    "PICK_GRID",
     "SPEC_KEYS",
     "GridKey",
+    "PickGridKey",
     "SweepSpec",
     "SweepSpecError",
     "check_spec",
     "grid_key",
     "load_sweep_spec",
+    "pick_grid_key",
     "planned_trials",
     "sweep_plan",
 ]
