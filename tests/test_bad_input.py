@@ -564,6 +564,10 @@ INTERACTIVE = [
     (["--scene", "{d}/dup_key.yaml"], "key 'turn_deg' appears twice in one mapping (lines 1 and"),
     (["--scene", "{d}/far_block.yaml"], "local.block.xyz must lie within 100 m of the origin"),
     (["--out", "{d}/a_file"], "--out {d}/a_file exists and is not a folder"),
+    (["--task", "no_such_task"], "unknown task 'no_such_task'; shipped tasks: ["),
+    (["--task", "{d}/missing.yaml"], "no task file at {d}/missing.yaml"),
+    (["--task", "valve_large", "--scene", "large"], "--task and --scene both given: give one"),
+    (["--task", "pick_place", "--record"], "--record: 'pick_place' is a pick-and-place task; a"),
     *UNUSABLE_OUT,
 ]
 
@@ -633,6 +637,11 @@ def specs(tmp_path):
         "tab.yaml": good + "grid:\n\tmu: [0.4]\n",
         "syntax.yaml": good + "methods: [direct\n",
         "huge.yaml": good.replace("trials: 1", "trials: 1000000000"),
+        "no_task.yaml": good.replace("scene: default", "task: no_such_task"),
+        "task_and_scene.yaml": good + "task: valve\n",
+        "pick_grid.yaml": good.replace("scene: default", "task: peg_in_hole")
+        + "grid:\n  link.channel.delay_s: [0.0, 0.1]\n",
+        "pick_valves.yaml": good.replace("scene: default", "task: pick_place") + "valves: 1\n",
         "huge_grid.yaml": good.replace("methods: [direct]", "methods: [direct, iterative]")
         + "grid:\n  link.channel.delay_s: [{v}]\n  link.channel.loss: [{v}]\n".format(
             v=", ".join(f"{i / 1000:g}" for i in range(400))
@@ -666,6 +675,13 @@ SWEEP = [
         ["{d}/huge_grid.yaml"],
         "x grid (400 link.channel.delay_s x 400 link.channel.loss) x trials 1 = 320,000",
     ),
+    (["{d}/no_task.yaml"], "no_task.yaml: task 'no_such_task': unknown task 'no_such_task'"),
+    (["{d}/task_and_scene.yaml"], "task_and_scene.yaml: task and scene both given: give one"),
+    (
+        ["{d}/pick_grid.yaml"],
+        "grid: link.channel.delay_s cannot be swept with the pick-and-place task 'peg_in_hole'",
+    ),
+    (["{d}/pick_valves.yaml"], "valves: 'pick_place' is a pick-and-place task, which turns no"),
     (["{d}/good.yaml", "--out", "{d}/a_file"], "--out {d}/a_file exists and is not a folder"),
     (["{d}/good.yaml", "--out", "{d}/broken"], "{d}/broken/spec.json cannot be read"),
     (["{d}/good.yaml", "--cache-dir", "{d}/a_file"], "--cache-dir {d}/a_file exists and is not"),

@@ -538,3 +538,144 @@ def test_waiting_for_the_sim_time_readout_stops_when_the_session_cannot_reach_it
         wait_sim_time(_Page([0.0], opened=False), 0.3, _Process())
     with pytest.raises(TimeoutError, match="stuck at 0.1"):
         wait_sim_time(_Page([0.1]), 0.3, _Process(), timeout=0.0)
+
+
+@pytest.mark.slow
+def test_a_valve_task_drives_its_scene(tmp_path):
+    """``--task valve_large``: the session runs the task's scene, the shipped large one."""
+    import dataclasses
+
+    out = tmp_path / "out"
+    args = ["--task", "valve_large", "--no-wait", "--port", "0", "--method", "direct"]
+    r = subprocess.run(
+        _command(*args, "--duration", "0.2", "--out", str(out)),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    assert "interactive: scene 'valve_large', method 'direct'" in r.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    task_scene = valve_scene.load_scene("valve_large")
+    assert summary["scene"] == json.loads(json.dumps(dataclasses.asdict(task_scene)))
+    # The large scene's blocks, not the default scene's.
+    large, default = valve_scene.load_scene("large"), valve_scene.load_scene("default")
+    assert summary["scene"]["remote"]["block_size"] == list(large.remote.block_size)
+    assert list(large.remote.block_size) != list(default.remote.block_size)
+    assert summary["duration"]["sim_time_s"] == pytest.approx(0.2)
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["options"]["task"] == "valve_large" and manifest["options"]["scene"] is None
+
+
+def _start_verdict(task, base):
+    """The task's remote predicates on the objects where the task places them."""
+    import copy
+
+    from drake_teleop.tasks.schema.success import evaluate_success
+
+    t = copy.deepcopy(task)
+    for s in t.success:
+        s.side = "remote"
+    return evaluate_success(t, {"remote": {}}, base=base)
+
+
+def test_a_pick_session_nobody_drives_ends_with_its_task_not_done(tmp_path):
+    """A pick-and-place session's summary judges the task's predicates on the remote
+    objects at the end: untouched, the peg is where it started, not in its hole."""
+    from drake_teleop.interactive.pick_session import build_pick_session
+    from drake_teleop.tasks.schema import load_task, task_path
+
+    path = task_path("peg_in_hole")
+    task = load_task(path)
+    session = build_pick_session(task, "iterative", Meshcat(0), base=path.parent, fps=5)
+    summary = run_session(session, out=tmp_path / "out", duration=0.2, progress=False)
+    assert summary["scene"] is None and summary["valve_angles"] == {"local": {}, "remote": {}}
+    verdict = summary["task"]
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["task"] == verdict
+    assert verdict["name"] == "peg_in_hole" and verdict["success"] is False
+    start = _start_verdict(task, path.parent)
+    assert [(c["check"], c["ok"]) for c in verdict["checks"]] == [
+        (c["check"], c["ok"]) for c in start
+    ]
+    assert [c["ok"] for c in verdict["checks"]] == [False, True, True]  # not in the hole
+    # The peg rests where the task put it (it settles by well under a millimetre).
+    at_start = next(c for c in start if c["check"] == "at_frame")
+    assert verdict["placement_error_m"] == pytest.approx(at_start["distance_m"], abs=1e-3)
+    assert verdict["placement_error_m"] > 0.1
+    # The iterative mapping's local world holds the objects too: judged there as well.
+    assert len(verdict["local_checks"]) == len(verdict["checks"])
+
+
+@pytest.mark.slow
+def test_a_person_at_the_page_puts_the_peg_in_its_hole(tmp_path):
+    """The page's slider messages (as a person's drags send them) move the local hand
+    through the peg task's plan and close and open the gripper; the remote robot puts the
+    remote peg into its hole through the mapping, judged a success at the end."""
+    from pydrake.math import RigidTransform, RollPitchYaw
+    from pydrake.systems.analysis import Simulator
+
+    from drake_teleop.interactive.pick_session import build_pick_session
+    from drake_teleop.operators.meshcat_operator import SLIDERS
+    from drake_teleop.tasks.operator_plan import plan_goals
+    from drake_teleop.tasks.schema import load_task, task_path
+    from drake_teleop.tasks.valve.script import GRIPPER_CLOSED_M, GRIPPER_OPEN_M
+
+    path = task_path("peg_in_hole")
+    task = load_task(path)
+    mc = Meshcat(0)
+    session = build_pick_session(task, "iterative", mc, base=path.parent, fps=5)
+    sim = Simulator(session.diagram)
+    ctx = sim.get_mutable_context()
+    session.teleop.initialize_holds(ctx)
+    sim.Initialize()
+    values = np.array([mc.GetSliderValue(name) for name in SLIDERS])
+    X_WE0 = RigidTransform(RollPitchYaw(np.deg2rad(values[3:6])), values[:3])
+
+    def drag(target, seconds):
+        """Drag every slider from where it is to ``target`` in ``seconds``, 50 steps a
+        second."""
+        nonlocal values
+        n = max(1, round(seconds / 0.02))
+        start = values.copy()
+        for k in range(1, n + 1):
+            values = start + (target - start) * k / n
+            for name, v in zip(SLIDERS, values, strict=True):
+                mc._InjectWebsocketMessage(_msgpack({"type": "slider", "name": name, "value": v}))
+            sim.AdvanceTo(ctx.get_time() + 0.02)
+
+    # The scripted operator's sub-goals are where a person would bring the hand.
+    for g in plan_goals(task, method="iterative", home_X_WE=X_WE0, base=path.parent):
+        rpy = np.rad2deg(RollPitchYaw(g.X_WE.rotation()).vector())
+        rpy = values[3:6] + (rpy - values[3:6] + 180.0) % 360.0 - 180.0  # no wrap-around
+        width = GRIPPER_CLOSED_M if g.gripper_closed else GRIPPER_OPEN_M
+        drag(np.r_[g.X_WE.translation(), rpy, width], g.duration_s)
+        sim.AdvanceTo(ctx.get_time() + g.hold_s + 0.3)
+    sim.AdvanceTo(ctx.get_time() + 0.5)
+    verdict = session.judge(ctx)
+    assert verdict["success"] is True, verdict["checks"]
+    assert verdict["placement_error_m"] < 0.005
+    # The peg had to be carried: it started far from its hole.
+    at_start = next(c for c in _start_verdict(task, path.parent) if c["check"] == "at_frame")
+    assert at_start["distance_m"] > 0.1
+
+
+@pytest.mark.slow
+def test_the_command_drives_a_pick_task_and_writes_its_verdict(tmp_path):
+    out = tmp_path / "out"
+    args = ["--task", "peg_in_hole", "--no-wait", "--port", "0", "--method", "direct"]
+    r = subprocess.run(
+        _command(*args, "--duration", "0.2", "--fps", "5", "--out", str(out)),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    assert "interactive: pick-and-place task 'peg_in_hole', method 'direct'" in r.stdout
+    assert "task 'peg_in_hole': not done (2 of 3 predicates met; remote placement" in r.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["task"]["success"] is False and summary["task"]["placement_error_m"] > 0.1
+    # The direct mapping's local world has no objects: judged on the remote side only.
+    assert summary["task"]["local_checks"] is None
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert "name: peg_in_hole" in manifest["config"]["task_yaml"]
+    assert manifest["config"]["task_file"].endswith("peg_in_hole.yaml")

@@ -1,4 +1,6 @@
-"""``drake-teleop interactive``: drive the local robot from the browser, paced to real time."""
+"""``drake-teleop interactive``: drive the local robot from the browser, paced to real time,
+in a valve scene (``--scene``) or a task (``--task``: a valve task's scene, or a
+pick-and-place task's objects, judged by its success predicates at the end)."""
 
 from __future__ import annotations
 
@@ -16,7 +18,11 @@ from drake_teleop.common.errors import EXIT_INTERRUPTED, EXIT_OK
 from drake_teleop.common.manifest import Manifest
 from drake_teleop.common.plan import announce, check_plan
 from drake_teleop.interactive.episode import check_session_recording, make_session_recording
+from drake_teleop.interactive.pick_session import build_pick_session
 from drake_teleop.interactive.session import build_session, run_session
+from drake_teleop.tasks.runner_choice import task_runner
+from drake_teleop.tasks.schema import load_task, task_path
+from drake_teleop.tasks.schema.config import TaskError
 from drake_teleop.tasks.valve import scene as valve_scene
 from drake_teleop.tasks.valve.scene.config import SceneError
 
@@ -35,7 +41,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="the mapping from the local to the remote world (default: iterative)",
     )
     parser.add_argument(
-        "--scene", default="default", help="shipped scene name (default, large) or a YAML file"
+        "--task",
+        default=None,
+        help="the task to drive: a shipped task's name (valve, valve_large, pick_place, "
+        "peg_in_hole, ...) or a task file; a valve task's scene is the same as --scene "
+        "TASK, a pick-and-place task's objects are in both worlds and its success "
+        "predicates judged at the end (summary.json's task)",
+    )
+    parser.add_argument(
+        "--scene",
+        default=None,
+        help="shipped valve scene name (default, large) or a YAML file (default: default)",
     )
     parser.add_argument(
         "--port",
@@ -80,6 +96,31 @@ def _fail(message: str) -> int:
     return 2
 
 
+def _what(args: argparse.Namespace):
+    """What the session drives: ``(scene, None, None)`` for a valve scene (``--scene``'s,
+    or a valve task's), ``(None, task, path)`` for a pick-and-place task.
+
+    Raises:
+        TaskError: both options, an unknown or bad task, a task neither runner takes.
+        SceneError: an unknown or bad scene.
+    """
+    if args.task is None:
+        if args.scene is None:
+            args.scene = "default"
+        return valve_scene.load_scene(args.scene), None, None
+    if args.scene is not None:
+        raise TaskError("--task and --scene both given: give one (--task TASK drives its scene)")
+    path = task_path(args.task)
+    task = load_task(path)
+    try:
+        runner = task_runner(task)
+    except TaskError as e:
+        raise TaskError(f"--task {args.task}: {e}") from None
+    if runner == "pick":
+        return None, task, path
+    return valve_scene.load_scene(path), None, None
+
+
 def run(args: argparse.Namespace) -> int:
     if args.duration is not None and not args.duration > 0:
         return _fail(f"--duration must be a positive number of seconds, got {args.duration}")
@@ -96,9 +137,14 @@ def run(args: argparse.Namespace) -> int:
     record = record_config_from_args(args)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
-        scene = valve_scene.load_scene(args.scene)
-    except SceneError as e:
+        scene, task, task_file = _what(args)
+    except (SceneError, TaskError) as e:
         return _fail(str(e))
+    if task is not None and record.active:
+        return _fail(
+            f"--record: {task.name!r} is a pick-and-place task; a session records a valve "
+            "scene only"
+        )
     if record.active:
         # lerobot, the target folder and an existing dataset's features, before the fit.
         check_session_recording(record, scene, args.out)
@@ -109,7 +155,10 @@ def run(args: argparse.Namespace) -> int:
     from pydrake.common.yaml import yaml_dump_typed
 
     manifest = Manifest(out, "interactive", args)
-    manifest.record(config={"scene_yaml": yaml_dump_typed(scene)})
+    if task is None:
+        manifest.record(config={"scene_yaml": yaml_dump_typed(scene)})
+    else:
+        manifest.record(config={"task_file": str(task_file), "task_yaml": yaml_dump_typed(task)})
 
     from pydrake.geometry import Meshcat
 
@@ -118,23 +167,28 @@ def run(args: argparse.Namespace) -> int:
     except RuntimeError as e:
         return _fail(f"cannot serve Meshcat on port {args.port}: {e}")
     print(f"Meshcat: {meshcat.web_url()}", flush=True)
+    what = f"scene {scene.name!r}" if task is None else f"pick-and-place task {task.name!r}"
     print(
-        f"interactive: scene {scene.name!r}, method {args.method!r} -> {out}; fitting and "
-        "building...",
+        f"interactive: {what}, method {args.method!r} -> {out}; fitting and building...",
         flush=True,
     )
     # SIGINT and SIGTERM (e.g. from a process manager) set a flag that the NN training and
     # the session's loop read: the session ends and its outputs are written, marked
     # incomplete; the handlers stay while they are written (a second signal exits at once).
     with interrupt.graceful_signals("interactive"):
-        session = build_session(
-            scene,
-            args.method,
-            meshcat,
-            use_cache=not args.no_cache,
-            fps=args.fps,
-            recording=recording,
-        )
+        if task is None:
+            session = build_session(
+                scene,
+                args.method,
+                meshcat,
+                use_cache=not args.no_cache,
+                fps=args.fps,
+                recording=recording,
+            )
+        else:
+            session = build_pick_session(
+                task, args.method, meshcat, base=task_file.parent, fps=args.fps
+            )
         how = f"for {args.duration:g} simulated s" if args.duration else "until Stop or Ctrl-C"
         if not args.no_wait and not interrupt.requested():
             print(f"waiting for a browser to open {meshcat.web_url()} ...", flush=True)
@@ -155,6 +209,15 @@ def run(args: argparse.Namespace) -> int:
         f"stopped ({summary['stop_reason']}) after {d['sim_time_s']:.1f} simulated s"
         + (f" ({rtf:.2f}x real time)" if rtf is not None else "")
     )
+    if "task" in summary:
+        t = summary["task"]
+        err = t["placement_error_m"]
+        print(
+            f"task {t['name']!r}: {'success' if t['success'] else 'not done'} "
+            f"({sum(c['ok'] for c in t['checks'])} of {len(t['checks'])} predicates met"
+            + ("" if err is None else f"; remote placement error {err * 1e3:.1f} mm")
+            + ")"
+        )
     print(f"wrote {out / 'summary.json'}, {out / 'logs'}, {out}/replay_{args.method}.html")
     if recording is not None:
         index = summary["recording"]["episode_index"]

@@ -14,11 +14,13 @@ from drake_teleop.tasks.valve.arrays import fit_summary
 
 
 def session_summary(session, logs, reason, t_end, wall, cpu, behind_s) -> dict:
-    """What a session did: valve angles, operator force, durations."""
+    """What a session did: valve angles, operator force, durations (``scene``: ``None``
+    and no valves in a pick-and-place task's session)."""
     valves = {}
+    n_valves = 0 if session.scene is None else len(session.scene.local.valves)
     for side in ("local", "remote"):
         angles = {}
-        for i in range(len(session.scene.local.valves)):
+        for i in range(n_valves):
             name = f"{side}_valve{i}_state"
             if name in logs and len(logs[name]):
                 a = np.rad2deg(logs[name][:, 0])
@@ -30,7 +32,7 @@ def session_summary(session, logs, reason, t_end, wall, cpu, behind_s) -> dict:
     moves = int(np.count_nonzero(np.any(np.diff(target, axis=0) != 0, axis=1)))
     summary = {
         "method": session.method,
-        "scene": dataclasses.asdict(session.scene),
+        "scene": None if session.scene is None else dataclasses.asdict(session.scene),
         "stop_reason": reason,
         # False: a signal (Ctrl-C, SIGTERM) ended the session, not its duration or Stop.
         "complete": not reason.startswith("interrupted"),

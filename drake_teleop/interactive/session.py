@@ -1,4 +1,5 @@
-"""A person in the loop: the valve scene driven from the browser, paced to real time.
+"""A person in the loop: the valve scene driven from the browser, paced to real time (a
+pick-and-place task's session is built in :mod:`.pick_session` and run here).
 
 :func:`build_session` builds the valve scene's bilateral diagram without a scripted
 operator (``script=None``) and connects a :class:`~drake_teleop.operators.meshcat_operator.
@@ -18,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_teleop.common import interrupt
-from drake_teleop.common.io import savez_atomic, write_json_atomic, write_text_atomic
+from drake_teleop.common.io import jsonable, savez_atomic, write_json_atomic, write_text_atomic
 from drake_teleop.interactive.episode import OPERATOR_SIGNALS, session_metadata
 from drake_teleop.interactive.logs import (
     session_summary,
@@ -59,19 +60,23 @@ class InteractiveSession:
         teleop: the bilateral diagram's handles.
         operator: the :class:`MeshcatOperator`.
         meshcat: the page's Meshcat.
-        scene, method, mapping, fit_info: what the session runs.
+        scene, method, mapping, fit_info: what the session runs (``scene``: ``None`` in a
+            pick-and-place task's session).
         loggers: the operator's loggers (``operator_wrench``, ``operator_hand_target``).
         replay: the replay extension (its animation fills during the run).
         recording: the :class:`~drake_teleop.recording.session.Recording` the session
             records its run into as one episode, or ``None``.
         record_config: the recording's settings (``None`` without a recording).
+        task: the pick-and-place task the session runs (``None`` in a valve scene).
+        judge: ``callable(root_context) -> dict``, the task's verdict at the end (its
+            success predicates: ``summary.json``'s ``task``), or ``None``.
     """
 
     diagram: object
     teleop: object
     operator: object
     meshcat: object
-    scene: ValveSceneConfig
+    scene: ValveSceneConfig | None
     method: str
     mapping: object
     fit_info: dict
@@ -79,6 +84,8 @@ class InteractiveSession:
     replay: ReplayExtension
     recording: object = None
     record_config: object = None
+    task: object = None
+    judge: object = None
 
 
 def build_session(
@@ -407,6 +414,8 @@ def _run_session(session, *, out, duration, progress, on_start, wait_for_page) -
     # The mapping the session ran, for analysis (e.g. its Jacobian along the path).
     session.mapping.save(out / f"mapping_{session.method}.npz", overwrite=True)
     summary = session_summary(session, logs, reason, t_end, wall, cpu, behind_s)
+    if session.judge is not None:
+        summary["task"] = jsonable(session.judge(ctx))
     rec = session.recording
     if rec is not None:
         # A session that simulated nothing (stopped while waiting for a page) is no

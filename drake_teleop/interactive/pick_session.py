@@ -1,0 +1,194 @@
+"""A person in the loop on a pick-and-place task (``drake-teleop interactive --task
+pick_place``): the task's objects in both worlds, the page's controls driving the local
+hand and gripper, the task's success predicates judged on the remote side at the end.
+
+:func:`build_pick_session` builds what the pick-and-place runner's trial builds (the
+mapping fitted on the task's frames, the Panda on each side at the task's base, the
+objects: :mod:`drake_teleop.tasks.pick.trial`) without its scripted operator, and
+connects a :class:`~drake_teleop.operators.meshcat_operator.MeshcatOperator` as the valve
+session does (:func:`~drake_teleop.interactive.session.build_session`); the page's
+gripper slider (and its keys) closes the gripper on an object. The session runs through
+:func:`~drake_teleop.interactive.session.run_session`, whose ``summary.json`` then holds
+``task``: the predicates' verdicts (:func:`~drake_teleop.tasks.schema.success.
+evaluate_success`), ``success``, ``placement_error_m`` / ``placement_error_deg`` (the
+largest ``at_frame`` distance and angle), as a trial of ``drake-teleop run TASK`` judges.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from pathlib import Path
+
+import numpy as np
+
+from drake_teleop.interactive.session import InteractiveSession
+from drake_teleop.operators.meshcat_operator import MeshcatOperator
+from drake_teleop.operators.meshcat_operator_config import MeshcatOperatorConfig
+from drake_teleop.tasks.operator_plan import plan_goals
+from drake_teleop.tasks.pick.trial import METHODS, fit_task_mapping, task_bilateral_config
+from drake_teleop.tasks.pick.trials import check_runnable
+from drake_teleop.tasks.schema.config import EVENT_SIDES, TaskConfig
+from drake_teleop.tasks.schema.geometry import fit_poses
+from drake_teleop.tasks.schema.plant import TaskObjectsExtension
+from drake_teleop.tasks.schema.success import evaluate_success
+from drake_teleop.tasks.valve.scene.geometry import cube_grid
+from drake_teleop.tasks.valve.trial_setup import ReplayExtension
+from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
+from drake_teleop.teleop.meshcat_view import draw_workspace_grid
+
+
+class _SideObjects(TaskObjectsExtension):
+    """The task's objects on the sides listed (the direct mapping: the remote one, as in
+    the pick-and-place runner: its hand aims at the remote objects through the bases)."""
+
+    def __init__(self, task: TaskConfig, base: Path | None, sides):
+        super().__init__(task, base)
+        self.sides = sides
+
+    def add_to_plant(self, side: str, plant, side_config) -> None:
+        if side in self.sides:
+            super().add_to_plant(side, plant, side_config)
+
+
+def judge_task(task: TaskConfig, objects, plants, root_context, base=None) -> dict:
+    """The task's success predicates on the remote side (and the local one, where it
+    holds the objects) at ``root_context``.
+
+    Returns:
+        ``{"name", "success", "checks", "placement_error_m", "placement_error_deg",
+        "local_checks"}``: ``success`` every remote predicate met; the placement errors the
+        largest ``at_frame`` distance and angle (``None`` without one); ``local_checks``
+        ``None`` when the local world has no objects.
+    """
+
+    def judged(side: str) -> list[dict]:
+        ctx = plants[side].GetMyContextFromRoot(root_context)
+        X_WO = {n: f.CalcPoseInWorld(ctx) for n, f in objects.added[side].frames.items()}
+        t = copy.deepcopy(task)
+        for s in t.success:
+            s.side = side
+        return evaluate_success(t, {side: X_WO}, base=base)
+
+    checks = judged("remote")
+    placed = [c for c in checks if c["check"] == "at_frame"]
+    return {
+        "name": task.name,
+        "success": bool(all(c["ok"] for c in checks)),
+        "checks": checks,
+        "placement_error_m": max((c["distance_m"] for c in placed), default=None),
+        "placement_error_deg": max((c["angle_deg"] for c in placed), default=None),
+        "local_checks": judged("local") if "local" in objects.added else None,
+    }
+
+
+def reach_range(task: TaskConfig, method: str, X_WE0, base=None, margin: float = 0.05) -> float:
+    """How far the position sliders must span from the start pose ``X_WE0`` (m): past every
+    pose the task's plan brings the local hand to (its scripted operator's sub-goals,
+    :func:`~drake_teleop.tasks.operator_plan.plan_goals`) by ``margin``, rounded up to
+    5 cm, and no less than the page's default. A grasp at table height lies further below
+    the hand's start than the default span reaches."""
+    p0 = X_WE0.translation()
+    goals = plan_goals(task, method=method, home_X_WE=X_WE0, base=base)
+    far = max(np.max(np.abs(g.X_WE.translation() - p0)) for g in goals)
+    return max(MeshcatOperatorConfig().position_range, float(np.ceil((far + margin) * 20) / 20))
+
+
+def build_pick_session(
+    task: TaskConfig,
+    method: str,
+    meshcat,
+    *,
+    base: Path | None = None,
+    operator_config=None,
+    fps: float = 25.0,
+) -> InteractiveSession:
+    """Fits the mapping on ``task``'s frames and builds the person-in-the-loop diagram.
+
+    Args:
+        task: a task the pick-and-place runner takes (nominal: no trial perturbation).
+        method: ``"iterative"``, ``"nn"`` or ``"direct"``.
+        meshcat: the page's Meshcat.
+        base: the folder the task's model files' paths start from (its file's folder).
+        operator_config: a :class:`MeshcatOperatorConfig` (default: the default controls,
+            the position sliders spanning the task's reach, :func:`reach_range`).
+        fps: how many frames a second the visualizers send the page.
+
+    Raises:
+        TaskError: a task the pick-and-place runner does not take.
+    """
+    from pydrake.geometry import MeshcatAnimation
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput
+
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; choose from {METHODS}")
+    check_runnable(task)
+    t0 = time.perf_counter()
+    mapping = fit_task_mapping(task, method, base)
+    fit_info = {"method": method, "fit_wall_s": time.perf_counter() - t0}
+    config, X_WE0 = task_bilateral_config(task, mapping)
+    if operator_config is None:
+        operator_config = MeshcatOperatorConfig()
+        operator_config.position_range = reach_range(task, method, X_WE0, base)
+    # The bilateral config's operator parameters are the hand's (one spring law).
+    config.operator = operator_config.hand
+    config.meshcat_publish_period = 1.0 / fps
+    replay = ReplayExtension(MeshcatAnimation(frames_per_second=25))
+    objects = _SideObjects(task, base, ("remote",) if method == "direct" else EVENT_SIDES)
+    teleop = MakeBilateralTeleopDiagram(
+        config, mapping, script=None, meshcat=meshcat, extensions=[replay, objects]
+    )
+    builder = DiagramBuilder()
+    builder.AddSystem(teleop.diagram)
+    operator = builder.AddSystem(
+        MeshcatOperator(
+            meshcat,
+            teleop.plants["local"],
+            teleop.robots["local"].end_effector_frame,
+            X_WE0,
+            operator_config,
+            initial_gripper_width=config.operator.initial_gripper_width,
+        )
+    )
+    operator.set_name("meshcat_operator")
+    d = teleop.diagram
+    builder.Connect(d.GetOutputPort("local_ee_pose"), operator.GetInputPort("ee_pose"))
+    builder.Connect(d.GetOutputPort("local_ee_velocity"), operator.GetInputPort("ee_velocity"))
+    builder.Connect(
+        operator.GetOutputPort("applied_spatial_force"),
+        d.GetInputPort("local_applied_spatial_force"),
+    )
+    builder.Connect(
+        operator.GetOutputPort("gripper_width"), d.GetInputPort("gripper_width_command")
+    )
+    loggers = {}
+    for port, name in (("wrench", "operator_wrench"), ("hand_target", "operator_hand_target")):
+        logger = LogVectorOutput(operator.GetOutputPort(port), builder, config.log_period)
+        logger.set_name(f"{name}_logger")
+        loggers[name] = logger
+    diagram = builder.Build()
+    diagram.set_name("interactive_teleop")
+
+    local, _ = fit_poses(task, base)
+    center = np.mean(np.asarray(local.positions), axis=0)
+    draw_workspace_grid(meshcat, cube_grid(center, half_size=0.2, n=5), mapping, config)
+    return InteractiveSession(
+        diagram=diagram,
+        teleop=teleop,
+        operator=operator,
+        meshcat=meshcat,
+        scene=None,
+        method=method,
+        mapping=mapping,
+        fit_info=fit_info,
+        loggers=loggers,
+        replay=replay,
+        task=task,
+        judge=lambda root_context: judge_task(
+            task, objects, teleop.plants, root_context, base=base
+        ),
+    )
+
+
+__all__ = ["build_pick_session", "judge_task", "reach_range"]
