@@ -46,6 +46,7 @@ nav:
       - drake_teleop.teleop: api/teleop.md
       - drake_teleop.recording: api/recording.md
       - drake_teleop.tasks.schema: api/tasks_schema.md
+      - drake_teleop.tasks.pick: api/tasks_pick.md
       - drake_teleop.tasks.valve: api/tasks_valve.md
       - drake_teleop.tasks.toy2d: api/tasks_toy2d.md
       - drake_teleop.studies: api/studies.md

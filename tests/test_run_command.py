@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from drake_teleop.cli.main import main
-from drake_teleop.tasks.pick_trial import (
+from drake_teleop.tasks.pick.trials import (
     TaskTrialParams,
     perturb_task,
     sample_task_trials,

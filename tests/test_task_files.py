@@ -622,7 +622,7 @@ def test_a_pick_and_place_trial_of_the_manuals_example(tmp_path):
     """The ideal operator picks the user's own part and the remote robot, through the
     fitted mapping, puts its part on its tray (placed and turned elsewhere) within 1 cm
     (about 30 s on the development machine)."""
-    from drake_teleop.tasks.pick_trial import run_task_trial
+    from drake_teleop.tasks.pick.trial import run_task_trial
 
     path = _manual_example(tmp_path)
     r = run_task_trial(load_task(path), "iterative", base=path.parent)
@@ -635,14 +635,14 @@ def test_a_pick_and_place_trial_of_the_manuals_example(tmp_path):
 
 
 def test_a_task_trial_refuses_events_and_bad_input(tmp_path, capsys):
-    from drake_teleop.tasks import pick_trial
+    from drake_teleop.tasks.pick import trial, trials
 
     with pytest.raises(TaskError, match="events: a task trial does not move servoed objects"):
-        pick_trial.run_task_trial(load_task("valve_moving"), "iterative")
+        trial.run_task_trial(load_task("valve_moving"), "iterative")
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: x\nplan: [{step: fly}]\n")
     capsys.readouterr()
-    assert pick_trial.main([str(bad)]) == 2
+    assert trials.main([str(bad)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "plan[0].step must be one of" in err, err
 

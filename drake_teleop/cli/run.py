@@ -5,9 +5,11 @@ valve kind (one block with valves on each side, the valve plan:
 :func:`~drake_teleop.tasks.valve.scene.task_scene.scene_from_task`) runs through the valve
 experiment exactly as ``drake-teleop valve --scene TASK`` does, every option of ``valve``
 passed through; any other task through the pick-and-place runner
-(:func:`~drake_teleop.tasks.pick_trial.run_task_trials`), which takes ``--method``,
-``--trials``, ``--seed``, ``--out``, ``--force``, ``--no-plots`` and ``--no-limits`` and
-refuses the valve experiment's other options in one line.
+(:func:`~drake_teleop.tasks.pick.trials.run_task_trials`), which takes ``--method``,
+``--trials``, ``--seed``, ``--out``, ``--force``, ``--no-plots``, ``--no-limits`` and the
+recording options (``--record``, ``--record-to``, ``--record-rate-hz``, ``--cameras``:
+:mod:`drake_teleop.tasks.pick.record`) and refuses the valve experiment's other options in
+one line.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from pydrake.common.yaml import yaml_dump_typed
 
 from drake_teleop.cli import valve as valve_cli
 from drake_teleop.cli.options.output import prepare_out_dir
+from drake_teleop.cli.options.record import record_config_from_args
 from drake_teleop.common import interrupt
 from drake_teleop.common.errors import (
     EXIT_FAILED_TRIALS,
@@ -32,7 +35,8 @@ from drake_teleop.common.errors import (
 )
 from drake_teleop.common.manifest import Manifest
 from drake_teleop.common.plan import announce, check_plan
-from drake_teleop.tasks.pick_trial import (
+from drake_teleop.tasks.pick.record import check_recording, make_recording
+from drake_teleop.tasks.pick.trials import (
     METHODS,
     check_runnable,
     format_task_table,
@@ -51,14 +55,29 @@ EPILOG = (
     "a task file of that kind) runs through the valve experiment, the same run as "
     "drake-teleop valve --scene TASK with the same options; any other task through the "
     "pick-and-place runner (ideal scripted operator; --method, --trials, --seed, --out, "
-    "--force, --no-plots, --no-limits). Either writes summary.json (per method "
-    "success_rate, duration_s, interaction_force_n and remote_valve_angles_deg or "
+    "--force, --no-plots, --no-limits, and --record, --record-to, --record-rate-hz, "
+    "--cameras: one LeRobot episode per trial, its state the robots', its environment "
+    "state the free objects' true poses on both sides). Either writes summary.json (per "
+    "method success_rate, duration_s, interaction_force_n and remote_valve_angles_deg or "
     "placement_error_m) and manifest.json. " + EXIT_STATUS_HELP
 )
 
 #: The options the pick-and-place runner takes (argparse dests); the others are the valve
 #: experiment's.
-PICK_OPTIONS = ("task", "method", "trials", "seed", "out", "force", "no_plots", "no_limits")
+PICK_OPTIONS = (
+    "task",
+    "method",
+    "trials",
+    "seed",
+    "out",
+    "force",
+    "no_plots",
+    "no_limits",
+    "record",
+    "record_to",
+    "record_rate_hz",
+    "cameras",
+)
 
 #: Trials per method when ``--trials`` is not given (the valve experiment's default too).
 DEFAULT_TRIALS = 2
@@ -142,10 +161,29 @@ def run(args: argparse.Namespace) -> int:
     if given:
         raise InputError(
             f"{', '.join(given)}: {task.name!r} is a pick-and-place task, whose runner takes "
-            "only --method, --trials, --seed, --out, --force, --no-plots and --no-limits "
-            "(the others are the valve experiment's)"
+            "only --method, --trials, --seed, --out, --force, --no-plots, --no-limits, "
+            "--record, --record-to, --record-rate-hz and --cameras (the others are the "
+            "valve experiment's)"
         )
     return _run_pick(args, task, path)
+
+
+def _record_config(args: argparse.Namespace):
+    """The :class:`~drake_teleop.recording.recording_config.RecordConfig` of the recording
+    options given (their defaults where not: ``valve``'s options default to its config).
+
+    Raises:
+        RecordOptionError: a bad rate, or ``--record-rate-hz`` / ``--cameras`` without
+            ``--record`` or ``--record-to``.
+    """
+    return record_config_from_args(
+        argparse.Namespace(
+            record=getattr(args, "record", False),
+            record_to=getattr(args, "record_to", None),
+            record_rate_hz=getattr(args, "record_rate_hz", None),
+            cameras=getattr(args, "cameras", None),
+        )
+    )
 
 
 def _run_pick(args: argparse.Namespace, task, path: Path) -> int:
@@ -159,10 +197,15 @@ def _run_pick(args: argparse.Namespace, task, path: Path) -> int:
         base=path.parent,
     )  # fmt: skip
     check_plan(plan, no_limits=args.no_limits)
+    record = _record_config(args)
     out = getattr(args, "out", None)
+    # No lerobot, or a dataset to append to with other features: before anything is
+    # written or fitted.
+    check_recording(record, task, out)
     out = prepare_out_dir(
         None if out is None else Path(out), getattr(args, "force", False), command="run"
     )
+    recording = make_recording(record, task, out)
     trial_params = sample_task_trials(n_trials, seed)
     manifest = Manifest(out, "run", args)
     manifest.record(
@@ -172,6 +215,7 @@ def _run_pick(args: argparse.Namespace, task, path: Path) -> int:
             "task_yaml": yaml_dump_typed(task),
             "methods": methods,
             "trials": [dataclasses.asdict(t) for t in trial_params],
+            "record": dataclasses.asdict(record),
         },
         seeds={"trials": seed, "trial_perturbations": [t.seed for t in trial_params]},
     )
@@ -185,7 +229,7 @@ def _run_pick(args: argparse.Namespace, task, path: Path) -> int:
         with manifest.on_error():
             summary = run_task_trials(
                 task, methods, trial_params, out,
-                base=path.parent, task_file=str(path), seed=seed,
+                base=path.parent, task_file=str(path), seed=seed, recording=recording,
             )  # fmt: skip
         stopped = interrupt.requested()
         manifest.finish("interrupted" if stopped else "complete")
@@ -201,6 +245,10 @@ def _run_pick(args: argparse.Namespace, task, path: Path) -> int:
         f"\nwrote {out / 'summary.json'}: {c['ok']} trial(s) ok, {c['failed']} failed, "
         f"{c['interrupted']} interrupted, {c['not_run']} not run"
     )
+    if recording is not None:
+        episodes = [r for rows in summary["trial_metrics"].values() for r in rows]
+        saved = sum(r.get("episode_index") is not None for r in episodes)
+        print(f"recorded {saved} episode(s) into {recording.root}")
     if stopped:
         return EXIT_INTERRUPTED
     return EXIT_FAILED_TRIALS if c["failed"] else EXIT_OK

@@ -10,7 +10,9 @@ simulated time (to float32, LeRobot's dtype for training data):
   gripper widths, and the operator's wrench on the local end effector;
 * ``observation.environment_state``: each remote valve's angle and rate (the task's
   objects; the local side has valves of its own only for some methods, and a dataset's
-  features must not depend on the method);
+  features must not depend on the method), and each logged object pose
+  (``<side>_object_<name>_pose``: a pick task's free objects on both sides, as
+  :class:`~drake_teleop.tasks.pick.trial.TrialObjects` logs them);
 * ``action``: what drives the local side (the operator's hand target and gripper
   command) and the mapped remote reference (pose and velocity, as the remote controller
   receives it after the link);
@@ -112,6 +114,13 @@ _ACTION_SIGNALS = (
 )
 
 
+def _is_object_pose(name: str) -> bool:
+    """An object's pose signal: ``<side>_object_<name>_pose``."""
+    return name.endswith("_pose") and any(
+        name.startswith(f"{side}_object_") for side in ("local", "remote")
+    )
+
+
 def make_layout(
     sizes: dict, *, joint_names: dict, cameras=(), image_shape=(240, 320, 3)
 ) -> FeatureLayout:
@@ -131,7 +140,12 @@ def make_layout(
         and n != "remote_arm_state"
         and sizes[n] == 2
     )
-    groups = {STATE: _STATE_SIGNALS, ENVIRONMENT_STATE: tuple(valves), ACTION: _ACTION_SIGNALS}
+    objects = sorted(n for n in sizes if _is_object_pose(n) and sizes[n] == 7)
+    groups = {
+        STATE: _STATE_SIGNALS,
+        ENVIRONMENT_STATE: (*valves, *objects),
+        ACTION: _ACTION_SIGNALS,
+    }
     signals, names = {}, {}
     for key, wanted in groups.items():
         chosen = [(n, sizes[n]) for n in wanted if n in sizes]

@@ -7,7 +7,7 @@
 # its parent. Frames: peg_grasp pinches the peg 1 cm below its top; peg_drop is where that
 # grasp frame is with the peg standing on the plate in the hole, peg_in_hole the peg's own
 # pose there, peg_above where the insertion starts.
-# Runs with python -m drake_teleop.tasks.pick_trial peg_in_hole.
+# Runs with python -m drake_teleop.tasks.pick.trials peg_in_hole.
 name: peg_in_hole
 local:
   base: {xyz: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0]}

@@ -8,7 +8,7 @@
 # the held object hangs stably from the pinch even when the hand arrives a centimetre
 # deep), SLOT_drop where that grasp frame is when the
 # object stands in its slot, SLOT the object's own pose there (what success checks).
-# Runs with python -m drake_teleop.tasks.pick_trial pick_place (docs/tasks.md).
+# Runs with python -m drake_teleop.tasks.pick.trials pick_place (docs/tasks.md).
 name: pick_place
 local:
   base: {xyz: [0.0, 0.0, 0.0], rpy_deg: [0.0, 0.0, 0.0]}

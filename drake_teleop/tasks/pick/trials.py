@@ -1,19 +1,13 @@
-"""Trials of a task whose objects are primitives or model files (pick-and-place), with
-the ideal scripted operator: the runner of tasks other than the valve task.
+"""A run's trials of a pick-and-place task (any task other than the valve task's kind):
+the runner of ``drake-teleop run TASK``.
 
-:func:`run_task_trial` fits the mapping on the task's frames (:func:`fit_task_mapping`),
-builds the bilateral diagram with the task's objects in both worlds
-(:class:`~drake_teleop.tasks.schema.plant.TaskObjectsExtension`; the direct baseline's
-local world has none: its operator aims at the remote objects through the base transform,
-as in the valve experiment), drives the local robot through the plan's sub-goals
-(:func:`~drake_teleop.tasks.operator_plan.plan_goals`) and judges the success predicates
-on the remote side at the end (:func:`~drake_teleop.tasks.schema.success.evaluate_success`).
-:func:`run_task_trials` runs several trials per method, each with the variations
-:func:`sample_task_trials` draws from a seed (:func:`perturb_task`: the objects' poses on
-both sides, the operator's stiffness and speed), and writes ``summary.json``
-(:func:`summarize_task`, :func:`format_task_table`); ``drake-teleop run`` is its command.
-
-Not yet: servoed objects (events), the camera operator and the NN cache.
+:func:`run_task_trials` runs several trials per method
+(:func:`~drake_teleop.tasks.pick.trial.run_task_trial`, the ideal scripted operator), each
+with the variations :func:`sample_task_trials` draws from a seed (:func:`perturb_task`: the
+objects' poses on both sides, the operator's stiffness and speed), records each as an
+episode of a LeRobot dataset where asked (:mod:`drake_teleop.tasks.pick.record`), and writes
+``summary.json`` (:func:`summarize_task`, :func:`format_task_table`). :func:`check_runnable`
+and :func:`trials_plan` are what a command checks before it starts.
 """
 
 import copy
@@ -30,44 +24,27 @@ from drake_teleop.common.io import write_json_atomic
 from drake_teleop.common.machine import machine_summary
 from drake_teleop.common.plan import Plan
 from drake_teleop.common.pose_config import PoseConfig
-from drake_teleop.mappings import DirectMapping, FlowMapping, IterativeMapping
-from drake_teleop.robots.panda import GripperConfig
+from drake_teleop.recording.session import Recording
 from drake_teleop.tasks.operator_plan import plan_goals
+from drake_teleop.tasks.pick.record import episode_metadata, trial_extension
+from drake_teleop.tasks.pick.trial import METHODS, run_task_trial
 from drake_teleop.tasks.schema import load_task, task_path
 from drake_teleop.tasks.schema.config import EVENT_SIDES, TaskConfig, TaskError
-from drake_teleop.tasks.schema.geometry import fit_poses
-from drake_teleop.tasks.schema.plant import TaskObjectsExtension
-from drake_teleop.tasks.schema.success import evaluate_success
-from drake_teleop.tasks.valve.fits import ITERATIVE_SETTINGS, NN_SETTINGS
-from drake_teleop.tasks.valve.script import to_waypoints
-from drake_teleop.tasks.valve.trial_setup import (
-    GRIPPER_KD,
-    GRIPPER_KP,
-    remote_start_configuration,
-)
-from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
-from drake_teleop.teleop.bilateral_config import BilateralTeleopConfig
-from drake_teleop.teleop.handles import logs_to_dict
-from drake_teleop.world.world import ee_pose
-from drake_teleop.world.world_config import SideConfig
 
 __all__ = [
+    "LIMIT_SIMULATED_S",
     "METHODS",
+    "TRIAL_STATUSES",
+    "WALL_S_PER_SIMULATED_S",
     "TaskTrialParams",
     "check_runnable",
-    "fit_task_mapping",
     "format_task_table",
     "perturb_task",
-    "run_task_trial",
     "run_task_trials",
     "sample_task_trials",
     "summarize_task",
-    "task_bilateral_config",
     "trials_plan",
 ]
-
-#: The mapping methods a task trial runs.
-METHODS = ("iterative", "nn", "direct")
 
 
 @dataclass
@@ -192,160 +169,6 @@ def trials_plan(task: TaskConfig, what: str, trials: int, base: Path | None = No
     )
 
 
-def fit_task_mapping(task: TaskConfig, method: str, base: Path | None = None):
-    """The local -> remote mapping of ``method``: fitted on the task's frames and via steps
-    (:func:`~drake_teleop.tasks.schema.geometry.fit_poses`) with the valve experiment's
-    settings, or the fixed transform between the robot bases (``direct``)."""
-    if method == "direct":
-        X = task.remote.base.transform().multiply(task.local.base.transform().inverse())
-        return DirectMapping(X.rotation().ToQuaternion().wxyz(), X.translation())
-    local, remote = fit_poses(task, base)
-    if method == "iterative":
-        return IterativeMapping.fit(local, remote, **ITERATIVE_SETTINGS)
-    if method == "nn":
-        # A stop request (Ctrl-C) ends training early (an unconverged mapping).
-        return FlowMapping.fit(local, remote, callback=interrupt.raise_if_requested, **NN_SETTINGS)
-    raise ValueError(f"unknown method {method!r}; choose from {METHODS}")
-
-
-class _Objects(TaskObjectsExtension):
-    """The task's objects on the sides listed (the direct baseline: the remote one)."""
-
-    def __init__(self, task, base, sides):
-        super().__init__(task, base)
-        self.sides = sides
-
-    def add_to_plant(self, side: str, plant, side_config) -> None:
-        if side in self.sides:
-            super().add_to_plant(side, plant, side_config)
-
-
-def task_bilateral_config(task: TaskConfig, mapping, stiffness_scale: float = 1.0):
-    """The bilateral config of a task trial: the Panda on each side at the task's base, the
-    paper's gains (the local robot's scaled by 0.1), the valve experiment's gripper gains,
-    the operator's hand stiffness times ``stiffness_scale`` (its damping times the square
-    root); the remote robot starts at the mapped local start pose. Returns
-    ``(config, X_WE0)``, ``X_WE0`` the local end effector's start (and home) pose."""
-
-    def side(name: str, gain_scale: float) -> SideConfig:
-        b = getattr(task, name).base
-        return SideConfig(
-            base=PoseConfig(list(b.xyz), list(b.rpy_deg)),
-            gain_scale=gain_scale,
-            gripper=GripperConfig(kp=GRIPPER_KP, kd=GRIPPER_KD),
-        )
-
-    config = BilateralTeleopConfig(
-        local=side("local", 0.1), remote=side("remote", 1.0), log_period=0.01
-    )
-    config.reference_log_period = config.log_period
-    # Pinches are patches (the objects and the finger pads are compliant hydroelastic):
-    # point contact lets a held object turn freely about the pinch axis.
-    config.contact_model = "hydroelastic_with_fallback"
-    op = config.operator
-    op.stiffness *= stiffness_scale
-    op.rot_stiffness *= stiffness_scale
-    # Damping follows stiffness as sqrt, keeping the hand's damping ratio (as in valve trials).
-    op.damping *= np.sqrt(stiffness_scale)
-    op.rot_damping *= np.sqrt(stiffness_scale)
-    X_WE0 = ee_pose(config.local)
-    config.remote.q0 = remote_start_configuration(config, mapping, X_WE0).tolist()
-    return config, X_WE0
-
-
-def run_task_trial(
-    task: TaskConfig,
-    method: str,
-    *,
-    base: Path | None = None,
-    speed_scale: float = 1.0,
-    stiffness_scale: float = 1.0,
-    progress=None,
-) -> dict | None:
-    """One trial of ``task`` with ``method`` and the ideal scripted operator.
-
-    A stop request (:mod:`drake_teleop.common.interrupt`: SIGINT/SIGTERM inside
-    ``graceful_signals``) ends the simulation at the next step (the simulator's monitor)
-    and the trial returns its metrics so far with ``complete`` false.
-
-    Args:
-        base: the folder the task's model files' paths start from (its file's folder).
-        speed_scale: > 1 is a faster operator.
-        stiffness_scale: multiplies the operator's hand stiffness.
-        progress: ``callable(t, t_max)`` called as the simulation advances.
-
-    Returns:
-        JSON-ready metrics: ``success`` (every predicate on the remote side),
-        ``checks`` (each one's verdict and values, :func:`evaluate_success`),
-        ``placement_error_m`` / ``placement_error_deg`` (the largest ``at_frame`` distance
-        and angle on the remote side; ``None`` without one), ``duration_s`` (until the
-        operator's plan ended), ``interaction_force_n`` (mean norm of the operator's
-        force on the local end effector; ``force_std_n`` its std over the task),
-        ``local_checks``, ``complete``, ``wall_s``. ``None`` if a stop request came during
-        the fit.
-
-    Raises:
-        TaskError: events (servoed objects move: not run yet), or a model Drake refuses.
-    """
-    if task.events:
-        raise TaskError("events: a task trial does not move servoed objects yet")
-    wall0 = time.perf_counter()
-    mapping = fit_task_mapping(task, method, base)
-    if interrupt.requested():
-        return None
-    config, X_WE0 = task_bilateral_config(task, mapping, stiffness_scale)
-    goals = plan_goals(task, method=method, speed_scale=speed_scale, home_X_WE=X_WE0, base=base)
-    script = to_waypoints(goals)
-    t_max = sum(w.duration_s + w.timeout_s for w in script) + 1.0
-    sides = ("remote",) if method == "direct" else EVENT_SIDES
-    objects = _Objects(task, base, sides)
-    handles = MakeBilateralTeleopDiagram(config, mapping, script=script, extensions=[objects])
-    sim = handles.create_simulator()
-    ctx = sim.get_mutable_context()
-    op = handles.operator
-    op_ctx = op.GetMyContextFromRoot(ctx)
-    while not op.is_done(op_ctx) and ctx.get_time() < t_max - 1e-9:
-        sim.AdvanceTo(min(ctx.get_time() + 0.25, t_max))
-        if interrupt.requested():  # the monitor ended AdvanceTo
-            break
-        if progress is not None:
-            progress(ctx.get_time(), t_max)
-    t_done = ctx.get_time()
-    complete = not interrupt.requested()
-    if complete:
-        sim.AdvanceTo(t_done + 0.5)  # the objects at rest after the release
-
-    def poses(side: str) -> dict:
-        plant_ctx = handles.plants[side].GetMyContextFromRoot(ctx)
-        return {n: f.CalcPoseInWorld(plant_ctx) for n, f in objects.added[side].frames.items()}
-
-    def judged(side: str) -> list[dict]:
-        t = copy.deepcopy(task)
-        for s in t.success:
-            s.side = side
-        return evaluate_success(t, {side: poses(side)}, base=base)
-
-    checks = judged("remote")
-    placed = [c for c in checks if c["check"] == "at_frame"]
-    logs = logs_to_dict(handles, ctx)
-    t = logs["operator_wrench_t"]
-    force = np.linalg.norm(logs["operator_wrench"][t <= t_done + 1e-9, 3:], axis=1)
-    return {
-        "method": method,
-        "success": bool(all(c["ok"] for c in checks)),
-        "checks": checks,
-        "placement_error_m": max((c["distance_m"] for c in placed), default=None),
-        "placement_error_deg": max((c["angle_deg"] for c in placed), default=None),
-        "duration_s": float(t_done),
-        "operator_done": bool(op.is_done(op_ctx)),
-        "interaction_force_n": float(force.mean()),
-        "force_std_n": float(force.std()),
-        "local_checks": judged("local") if method != "direct" else None,
-        "complete": complete,
-        "wall_s": time.perf_counter() - wall0,
-    }
-
-
 def _ms(values) -> dict:
     v = np.asarray([x for x in values if x is not None], dtype=float)
     if v.size == 0:
@@ -422,6 +245,60 @@ def format_task_table(summary: dict) -> str:
 TRIAL_STATUSES = ("ok", "failed", "interrupted", "not_run")
 
 
+def _one_trial(task, method, k, tp, base, task_file, seed, recording) -> dict | None:
+    """Trial ``k`` of ``method`` (:func:`run_task_trial` on the perturbed task), recorded
+    as an episode when there is a ``recording``."""
+    trial_task = perturb_task(task, tp)
+    extensions, fitted = [], []
+    if recording is not None:
+        extensions.append(trial_extension(recording, trial_task, method))
+    try:
+        r = run_task_trial(
+            trial_task,
+            method,
+            base=base,
+            speed_scale=tp.operator_speed_scale,
+            stiffness_scale=tp.operator_stiffness_scale,
+            extensions=extensions,
+            on_fitted=fitted.append,
+        )
+    except BaseException:  # a trial that raised is no episode
+        if recording is not None:
+            recording.discard()
+        raise
+    if r is None:
+        return None
+    r["trial_index"] = k
+    if recording is not None:
+        # A trial stopped part-way is no episode.
+        metadata = episode_metadata(
+            trial_task,
+            method,
+            k,
+            tp,
+            r,
+            record=recording.config,
+            task_file=task_file,
+            base=base,
+            seed=seed,
+        )
+        r["episode_index"] = recording.end(metadata, keep=r["complete"], mapping=fitted[0])
+    return r
+
+
+def _print_trial(r: dict) -> None:
+    err = r["placement_error_m"]
+    placed = (
+        "" if err is None else f", placement {err * 1e3:.1f} mm {r['placement_error_deg']:.1f} deg"
+    )
+    episode = "" if r.get("episode_index") is None else f", episode {r['episode_index']}"
+    print(
+        f"{r['method']} trial {r['trial_index']}: {'success' if r['success'] else 'failure'}, "
+        f"{r['duration_s']:.2f} s{placed} ({r['wall_s']:.0f} s wall){episode}",
+        flush=True,
+    )
+
+
 def run_task_trials(
     task: TaskConfig,
     methods: list[str],
@@ -432,6 +309,7 @@ def run_task_trials(
     task_file: str | None = None,
     seed: int | None = None,
     progress: bool = True,
+    recording: Recording | None = None,
 ) -> dict:
     """Each trial of ``trial_params`` with each of ``methods`` (trial ``k`` is the same
     task for every method), and ``summary.json`` in ``out``.
@@ -440,6 +318,12 @@ def run_task_trials(
     others go on. A stop request ends the running trial (``interrupted``, its metrics so
     far in ``partial_metrics``); the rest are ``not_run`` and the summary says
     ``"complete": false``.
+
+    With a ``recording`` (:func:`~drake_teleop.tasks.pick.record.make_recording`) each
+    finished trial is an episode of its dataset (its metadata:
+    :func:`~drake_teleop.tasks.pick.record.episode_metadata`; its fitted mapping beside
+    it), the episode's index in the trial's metrics; a trial that raised or was stopped
+    is none. The dataset is finalized however the run ends.
 
     Returns:
         The summary as written: ``task``, ``task_file``, ``runner``, ``complete``,
@@ -454,49 +338,38 @@ def run_task_trials(
     t_start = time.perf_counter()
     per_method: dict[str, list[dict]] = {m: [] for m in methods}
     records: list[dict] = []
-    for method in methods:
-        for k, tp in enumerate(trial_params):
-            record = {"method": method, "trial_index": k, "trial": dataclasses.asdict(tp)}
-            records.append(record)
-            if interrupt.requested():
-                record["status"] = "not_run"
-                continue
-            try:
-                r = run_task_trial(
-                    perturb_task(task, tp),
-                    method,
-                    base=base,
-                    speed_scale=tp.operator_speed_scale,
-                    stiffness_scale=tp.operator_stiffness_scale,
-                )
-            except Exception as e:  # one trial's failure must not end the run
-                record.update(
-                    status="failed", error=f"{type(e).__name__}: {' '.join(str(e).split())}"
-                )
+    try:
+        for method in methods:
+            for k, tp in enumerate(trial_params):
+                record = {"method": method, "trial_index": k, "trial": dataclasses.asdict(tp)}
+                records.append(record)
+                if interrupt.requested():
+                    record["status"] = "not_run"
+                    continue
+                try:
+                    r = _one_trial(task, method, k, tp, base, task_file, seed, recording)
+                except Exception as e:  # one trial's failure must not end the run
+                    record.update(
+                        status="failed", error=f"{type(e).__name__}: {' '.join(str(e).split())}"
+                    )
+                    if progress:
+                        print(f"{method} trial {k}: failed: {record['error']}", flush=True)
+                    continue
+                if r is None:  # stopped while fitting
+                    record["status"] = "interrupted"
+                    continue
+                if not r["complete"]:
+                    record.update(status="interrupted", partial_metrics=r)
+                    continue
+                record["status"] = "ok"
+                per_method[method].append(r)
                 if progress:
-                    print(f"{method} trial {k}: failed: {record['error']}", flush=True)
-                continue
-            if r is None:  # stopped while fitting
-                record["status"] = "interrupted"
-                continue
-            r["trial_index"] = k
-            if not r["complete"]:
-                record.update(status="interrupted", partial_metrics=r)
-                continue
-            record["status"] = "ok"
-            per_method[method].append(r)
-            if progress:
-                err = r["placement_error_m"]
-                placed = (
-                    ""
-                    if err is None
-                    else f", placement {err * 1e3:.1f} mm {r['placement_error_deg']:.1f} deg"
-                )
-                print(
-                    f"{method} trial {k}: {'success' if r['success'] else 'failure'}, "
-                    f"{r['duration_s']:.2f} s{placed} ({r['wall_s']:.0f} s wall)",
-                    flush=True,
-                )
+                    _print_trial(r)
+    finally:
+        # However the loop ends, the dataset is finalized (LeRobot writes its parquet
+        # footers here): it loads with every episode saved so far.
+        if recording is not None:
+            recording.close()
     counts = {s: sum(r["status"] == s for r in records) for s in TRIAL_STATUSES}
     summary = {
         "task": task.name,
@@ -518,14 +391,14 @@ def run_task_trials(
 
 
 def main(argv=None) -> int:
-    """``python -m drake_teleop.tasks.pick_trial TASK [--method M ...]``: one trial per
+    """``python -m drake_teleop.tasks.pick.trials TASK [--method M ...]``: one trial per
     method, nominal, printed as a table (``drake-teleop run TASK`` runs trials with
     variations and writes a summary)."""
     import argparse
     import json
     import sys
 
-    ap = argparse.ArgumentParser(prog="python -m drake_teleop.tasks.pick_trial")
+    ap = argparse.ArgumentParser(prog="python -m drake_teleop.tasks.pick.trials")
     ap.add_argument("task", help="a task file (or a shipped task's name)")
     ap.add_argument("--method", choices=[*METHODS, "all"], default="all")
     ap.add_argument("--json", action="store_true", help="print each trial's metrics as JSON")
@@ -536,7 +409,7 @@ def main(argv=None) -> int:
         methods = list(METHODS) if args.method == "all" else [args.method]
         rows = [run_task_trial(task, m, base=path.parent) for m in methods]
     except InputError as e:
-        print(f"pick_trial: {e}", file=sys.stderr)
+        print(f"pick.trials: {e}", file=sys.stderr)
         return EXIT_USAGE
     print(f"task {task.name!r}, 1 trial per method, ideal scripted operator")
     print(f"{'method':<10} {'success':>7} {'duration s':>10} {'force N':>8} {'placement':>14}")
