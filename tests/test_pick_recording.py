@@ -7,6 +7,11 @@ through the library (whose Drake logs the frames are compared with).
 """
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -226,3 +231,33 @@ def test_recorded_object_poses_are_the_logged_ones(tmp_path):
     np.testing.assert_allclose(
         logs["remote_object_peg_pose"][-1], metrics["object_poses"]["remote"]["peg"], atol=1e-9
     )
+
+
+@pytest.mark.slow
+def test_sigint_keeps_the_finished_pick_episodes(tmp_path):
+    """Ctrl-C in a recorded run's second trial: that trial is no episode, and the dataset
+    is finalized with the first (about 40 s)."""
+    out = tmp_path / "run"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "drake_teleop.cli", "run", "peg_in_hole", "--method", "direct",
+         "--trials", "2", "--record", "--record-rate-hz", "5", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+    )  # fmt: skip
+    t0 = time.monotonic()
+    for line in proc.stdout:  # the first trial's line comes once its episode is saved
+        if line.startswith("direct trial 0:"):
+            break
+        assert time.monotonic() - t0 < 300, "no first trial"
+    assert "episode 0" in line, line
+    time.sleep(3.0)  # into the second trial's simulation
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert [t["status"] for t in summary["trials"]] == ["ok", "interrupted"]
+    ds = _load(out / "dataset")
+    assert ds.meta.total_episodes == 1
+    assert [m["trial_index"] for m in read_episode_metadata(out / "dataset")] == [0]
+    assert "recorded 1 episode(s)" in stdout
