@@ -15,16 +15,23 @@ import numpy as np
 
 from drake_teleop.mappings import load_mapping
 from drake_teleop.recording.dataset import DatasetError, load_dataset, read_episode_metadata
-from drake_teleop.recording.features import ACTION, ENVIRONMENT_STATE, STATE
-from drake_teleop.recording.playback import HandTargetTrajectory, playback_operator_factory
+from drake_teleop.recording.episode_data import (
+    POSE_PARTS,
+    columns,
+    end_effector_errors,
+    episode_frames,
+    hand_trajectory,
+    logged_at,
+    quaternion_angles_deg,
+    rms,
+)
+from drake_teleop.recording.features import ENVIRONMENT_STATE
+from drake_teleop.recording.playback import playback_operator_factory
 from drake_teleop.tasks.pick.record import RUNNER
 from drake_teleop.tasks.pick.trial import object_pose_signal, simulate_task_trial
 from drake_teleop.tasks.schema import load_task_text
-from drake_teleop.tasks.valve.episodes.replay import episode_frames
 
 __all__ = ["PickReplayReport", "is_pick_episode", "open_pick_metadata", "replay_pick_episode"]
-
-_POSE = ("x", "y", "z", "qw", "qx", "qy", "qz")
 
 
 @dataclasses.dataclass
@@ -73,30 +80,6 @@ def is_pick_episode(metadata: dict) -> bool:
     return metadata.get("runner") == RUNNER
 
 
-def _columns(ds, key: str, prefix: str, parts) -> list[int]:
-    names = list(ds.features[key]["names"]) if key in ds.features else []
-    try:
-        return [names.index(f"{prefix}.{p}" if p else prefix) for p in parts]
-    except ValueError:
-        raise DatasetError(
-            f"the dataset's {key} has no {prefix}: not recorded by drake-teleop run"
-        ) from None
-
-
-def _logged_at(logs: dict, name: str, t: np.ndarray) -> np.ndarray:
-    """The logged signal ``name`` at the times ``t``, linear between its samples."""
-    tl, x = logs[f"{name}_t"], logs[name]
-    return np.column_stack([np.interp(t, tl, x[:, j]) for j in range(x.shape[1])])
-
-
-def _quaternion_angles_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The angles between the rotations of the unit quaternion rows of ``a`` and ``b``."""
-    a = a / np.linalg.norm(a, axis=1, keepdims=True)
-    b = b / np.linalg.norm(b, axis=1, keepdims=True)
-    dot = np.clip(np.abs(np.sum(a * b, axis=1)), 0.0, 1.0)
-    return np.rad2deg(2.0 * np.arccos(dot))
-
-
 def replay_pick_episode(
     root: Path, k: int, metadata: dict, *, meshcat=None, progress=None
 ) -> PickReplayReport:
@@ -122,9 +105,7 @@ def replay_pick_episode(
     mapping = load_mapping(root / m["mapping_file"])
     ds = load_dataset(root)
     frames = episode_frames(ds, k)
-    target = frames[ACTION][:, _columns(ds, ACTION, "operator_hand_target", _POSE)]
-    width = frames[ACTION][:, _columns(ds, ACTION, "gripper_command", [None])[0]]
-    trajectory = HandTargetTrajectory(frames["t"], target, width)
+    trajectory = hand_trajectory(ds, frames)
     t_done = float(m["duration_s"])
     wall0 = time.perf_counter()
     metrics, logs = simulate_task_trial(
@@ -143,33 +124,25 @@ def replay_pick_episode(
 
 
 def _compare(ds, m, k, frames, logs, metrics, wall) -> PickReplayReport:
-    t = frames["t"]
-    # Frames past the replay's end (a replay that stopped early) are not compared.
-    t_end = min(float(logs["remote_ee_pose_t"][-1]), float(t[-1]))
-    keep = t <= t_end + 1e-9
-    t = t[keep]
-    errors = {}
-    for side in ("remote", "local"):
-        cols = _columns(ds, STATE, f"{side}_ee_pose", ("x", "y", "z"))
-        replayed = _logged_at(logs, f"{side}_ee_pose", t)[:, :3]
-        errors[side] = np.linalg.norm(replayed - frames[STATE][keep][:, cols], axis=1)
+    keep, errors = end_effector_errors(ds, frames, logs)
+    t = frames["t"][keep]
     position, angle = {}, {}
     for name in m.get("objects", {}).get("remote", []):
         signal = object_pose_signal("remote", name)
         recorded = frames[ENVIRONMENT_STATE][keep][
-            :, _columns(ds, ENVIRONMENT_STATE, signal, _POSE)
+            :, columns(ds, ENVIRONMENT_STATE, signal, POSE_PARTS)
         ]
-        replayed = _logged_at(logs, signal, t)
+        replayed = logged_at(logs, signal, t)
         position[name] = float(np.linalg.norm(replayed[:, :3] - recorded[:, :3], axis=1).max())
-        angle[name] = float(_quaternion_angles_deg(replayed[:, 3:], recorded[:, 3:]).max())
+        angle[name] = float(quaternion_angles_deg(replayed[:, 3:], recorded[:, 3:]).max())
     return PickReplayReport(
         episode=k,
         task=str(m.get("task")),
         method=m["method"],
         frames=int(keep.sum()),
-        remote_path_rms_m=float(np.sqrt(np.mean(errors["remote"] ** 2))),
+        remote_path_rms_m=rms(errors["remote"]),
         remote_path_max_m=float(errors["remote"].max()),
-        local_path_rms_m=float(np.sqrt(np.mean(errors["local"] ** 2))),
+        local_path_rms_m=rms(errors["local"]),
         object_position_error_m=position,
         object_angle_error_deg=angle,
         placement_error_m=[m.get("placement_error_m"), metrics["placement_error_m"]],

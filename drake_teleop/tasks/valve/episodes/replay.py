@@ -15,7 +15,15 @@ import numpy as np
 from drake_teleop.common.config_io import load_typed_text
 from drake_teleop.mappings import load_mapping
 from drake_teleop.recording.dataset import DatasetError, load_dataset, read_episode_metadata
-from drake_teleop.recording.features import ACTION, ENVIRONMENT_STATE, STATE
+from drake_teleop.recording.episode_data import (
+    columns,
+    end_effector_errors,
+    episode_frames,
+    logged_at,
+    recorded_hand,
+    rms,
+)
+from drake_teleop.recording.features import ENVIRONMENT_STATE
 from drake_teleop.recording.playback import HandTargetTrajectory, playback_operator_factory
 from drake_teleop.recording.recording_config import RecordConfig
 from drake_teleop.robots.robot_config import RobotConfig
@@ -24,16 +32,7 @@ from drake_teleop.tasks.valve.experiment_config import OutputConfig, load_config
 from drake_teleop.tasks.valve.scene.config import ValveSceneConfig
 from drake_teleop.tasks.valve.trial import run_trial
 
-__all__ = [
-    "RecordedEpisode",
-    "ReplayReport",
-    "columns",
-    "episode_frames",
-    "open_episode",
-    "replay_episode",
-]
-
-_POSE = ("x", "y", "z", "qw", "qx", "qy", "qz")
+__all__ = ["RecordedEpisode", "ReplayReport", "open_episode", "replay_episode"]
 
 
 @dataclasses.dataclass
@@ -67,35 +66,6 @@ class ReplayReport:
     replayed_success: bool
     sim_time_s: float
     wall_time_s: float
-
-
-def episode_frames(ds, k: int) -> dict:
-    """Episode ``k``'s vectors as float64 arrays by element name group:
-    ``{"t": (N,), STATE: (N, n), ACTION: ..., ENVIRONMENT_STATE: ...}`` (no video decoded)."""
-    ep = ds.meta.episodes[k]
-    rows = ds.hf_dataset.select(range(ep["dataset_from_index"], ep["dataset_to_index"]))
-    rows = rows.with_format("numpy")
-    out = {"t": np.asarray(rows["timestamp"], float)}
-    for key in (STATE, ACTION, ENVIRONMENT_STATE):
-        if key in ds.features:
-            out[key] = np.stack(rows[key]).astype(float)
-    return out
-
-
-def columns(ds, key: str, prefix: str, parts, error=DatasetError) -> list[int]:
-    """The indices in the dataset's ``key`` vector of the elements ``prefix.part`` (or
-    ``prefix`` itself for a part ``None``).
-
-    Raises:
-        error: the dataset has no such element (not recorded by ``drake-teleop valve``).
-    """
-    names = list(ds.features[key]["names"])
-    try:
-        return [names.index(f"{prefix}.{p}" if p else prefix) for p in parts]
-    except ValueError:
-        raise error(
-            f"the dataset's {key} has no {prefix}: not recorded by drake-teleop valve"
-        ) from None
 
 
 @dataclasses.dataclass
@@ -164,6 +134,7 @@ def open_episode(root: Path, k: int = 0, *, error=DatasetError, check=None) -> R
         for side, text in m["robots_yaml"].items()
     }
     frames = episode_frames(ds, k)
+    hand_target, gripper_command = recorded_hand(ds, frames, error)
     return RecordedEpisode(
         ds=ds,
         k=k,
@@ -173,8 +144,8 @@ def open_episode(root: Path, k: int = 0, *, error=DatasetError, check=None) -> R
         robots=robots,
         trial=valve_trials.TrialParams(**m["trial"]),
         frames=frames,
-        hand_target=frames[ACTION][:, columns(ds, ACTION, "operator_hand_target", _POSE, error)],
-        gripper_command=frames[ACTION][:, columns(ds, ACTION, "gripper_command", [None], error)[0]],
+        hand_target=hand_target,
+        gripper_command=gripper_command,
     )
 
 
@@ -223,39 +194,24 @@ def replay_episode(root: Path, k: int = 0, *, meshcat=None, progress=None) -> Re
     return _compare(ep.ds, m, k, frames, logs, metrics)
 
 
-def _logged_at(logs: dict, name: str, t: np.ndarray) -> np.ndarray:
-    """The logged signal ``name`` at the times ``t``, linear between its samples."""
-    tl, x = logs[f"{name}_t"], logs[name]
-    return np.column_stack([np.interp(t, tl, x[:, j]) for j in range(x.shape[1])])
-
-
 def _compare(ds, m: dict, k: int, frames: dict, logs: dict, metrics: dict) -> ReplayReport:
-    t = frames["t"]
-    # Frames past the replay's end (a replay that stopped early) are not compared.
-    t_end = min(float(logs["remote_ee_pose_t"][-1]), float(t[-1]))
-    keep = t <= t_end + 1e-9
-    t = t[keep]
-    errors = {}
-    for side in ("remote", "local"):
-        cols = columns(ds, STATE, f"{side}_ee_pose", ("x", "y", "z"))
-        recorded = frames[STATE][keep][:, cols]
-        replayed = _logged_at(logs, f"{side}_ee_pose", t)[:, :3]
-        errors[side] = np.linalg.norm(replayed - recorded, axis=1)
+    keep, errors = end_effector_errors(ds, frames, logs)
+    t = frames["t"][keep]
     valves = metrics["task_valves"]
     angle_error, final = {}, {}
     for i in valves:
         col = columns(ds, ENVIRONMENT_STATE, f"remote_valve{i}", ("angle",))[0]
         recorded = np.rad2deg(frames[ENVIRONMENT_STATE][keep][:, col])
-        replayed = np.rad2deg(_logged_at(logs, f"remote_valve{i}_state", t)[:, 0])
+        replayed = np.rad2deg(logged_at(logs, f"remote_valve{i}_state", t)[:, 0])
         angle_error[f"valve{i}"] = float(np.abs(replayed - recorded).max())
         final[f"valve{i}"] = [float(recorded[-1]), float(replayed[-1])]
     return ReplayReport(
         episode=k,
         method=m["method"],
         frames=int(keep.sum()),
-        remote_path_rms_m=float(np.sqrt(np.mean(errors["remote"] ** 2))),
+        remote_path_rms_m=rms(errors["remote"]),
         remote_path_max_m=float(errors["remote"].max()),
-        local_path_rms_m=float(np.sqrt(np.mean(errors["local"] ** 2))),
+        local_path_rms_m=rms(errors["local"]),
         valve_angle_error_deg=angle_error,
         final_valve_angles_deg=final,
         recorded_success=bool(m.get("success")),
