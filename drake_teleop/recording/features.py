@@ -156,3 +156,38 @@ def make_layout(
     return FeatureLayout(
         signals=signals, names=names, cameras=tuple(cameras), image_shape=tuple(image_shape)
     )
+
+
+def teleop_features(robots: dict, sizes: dict, *, cameras=(), image_shape=(240, 320, 3)) -> dict:
+    """The features of a recorded bilateral run, without building its diagram: the
+    signals the bilateral diagram logs for ``robots`` (both simulated: arm states,
+    end-effector poses, gripper widths), the operator's and the mapped reference's, and
+    the task's own ``sizes`` (valve states, object poses). Each trial's built diagram
+    must give the same (the recording checks it at the trial's first frame).
+
+    Args:
+        robots: ``{side: RobotConfig}``.
+        sizes: ``{logger name: vector size}`` of the task's signals.
+        cameras, image_shape: as :func:`make_layout`'s.
+    """
+    all_sizes = {}
+    for side, robot in robots.items():
+        all_sizes[f"{side}_arm_state"] = 2 * len(robot.arm_joints)
+        all_sizes[f"{side}_ee_pose"] = 7
+        if robot.gripper != "none":
+            all_sizes[f"{side}_gripper_width"] = 1
+    all_sizes.update(
+        operator_wrench=6,
+        operator_hand_target=7,
+        gripper_command=1,
+        remote_reference_pose=7,
+        remote_reference_velocity=6,
+    )
+    all_sizes.update(sizes)
+    layout = make_layout(
+        all_sizes,
+        joint_names={side: list(r.arm_joints) for side, r in robots.items()},
+        cameras=cameras,
+        image_shape=image_shape,
+    )
+    return layout.features()

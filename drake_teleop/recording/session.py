@@ -11,11 +11,17 @@ from __future__ import annotations
 import copy
 from pathlib import Path
 
-from drake_teleop.recording.dataset import EpisodeWriter, open_dataset
+from drake_teleop.recording.dataset import (
+    EpisodeWriter,
+    check_append,
+    check_lerobot,
+    check_new_folder,
+    open_dataset,
+)
 from drake_teleop.recording.recorder import RecordingExtension
 from drake_teleop.recording.recording_config import RecordConfig
 
-__all__ = ["MakeRecording", "Recording"]
+__all__ = ["MakeRecording", "Recording", "check_recording", "record_target"]
 
 
 class Recording:
@@ -132,7 +138,35 @@ def MakeRecording(
 ) -> Recording:
     """The recording a run's ``record`` section asks for: into ``record.to`` or
     ``<run_dir>/dataset``."""
-    kwargs = dict(robot_type=robot_type, features=features)
+    root, option = record_target(config, run_dir)
+    return Recording(config, root, option=option, robot_type=robot_type, features=features)
+
+
+def record_target(config: RecordConfig, run_dir) -> tuple[Path | None, str]:
+    """Where a run's recording goes and the option that says so: ``record.to``
+    (``--record-to``), else ``<run_dir>/dataset`` (``--record``; ``None`` while the run
+    folder is not known)."""
     if config.to:
-        return Recording(config, Path(config.to), option="--record-to", **kwargs)
-    return Recording(config, Path(run_dir) / "dataset", option="--record", **kwargs)
+        return Path(config.to), "--record-to"
+    return (None if run_dir is None else Path(run_dir) / "dataset"), "--record"
+
+
+def check_recording(config: RecordConfig, features: dict, run_dir=None) -> None:
+    """Refuses, in one line and before anything is fitted or written, a recording that
+    cannot be made: no lerobot package, a target folder that is neither new, empty nor a
+    dataset, or a dataset whose features or rate differ from this run's.
+
+    Args:
+        features: the run's features (a task's ``expected_features``).
+        run_dir: the run folder, when known (its ``dataset/`` is the target without
+            ``record.to``).
+    """
+    if not config.active:
+        return
+    check_lerobot()
+    root, option = record_target(config, run_dir)
+    if root is None:
+        return
+    check_new_folder(root, option=option)
+    if (root / "meta" / "info.json").is_file():
+        check_append(root, features, int(round(config.rate_hz)), option=option)

@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
 
-from drake_teleop.recording.dataset import check_append, check_lerobot, check_new_folder
-from drake_teleop.recording.features import make_layout
+from drake_teleop.recording import session
+from drake_teleop.recording.features import teleop_features
 from drake_teleop.recording.recording_config import RecordConfig
 from drake_teleop.recording.session import MakeRecording, Recording
 from drake_teleop.tasks.pick.trial import free_objects, object_pose_signal
@@ -50,60 +50,27 @@ def trial_robots() -> dict:
 
 
 def expected_features(task: TaskConfig, record: RecordConfig) -> dict:
-    """The features a recording of ``task``'s trials has, without building a diagram: the
-    signals the bilateral diagram logs for the Pandas, each side's free objects' poses and
-    the cameras of ``record``. Each trial's diagram must give the same (the recording
-    checks it at the trial's first frame)."""
-    robots = trial_robots()
-    sizes = {}
-    for side, robot in robots.items():
-        sizes[f"{side}_arm_state"] = 2 * len(robot.arm_joints)
-        sizes[f"{side}_ee_pose"] = 7
-        if robot.gripper != "none":
-            sizes[f"{side}_gripper_width"] = 1
-        for name in free_objects(task, side):
-            sizes[object_pose_signal(side, name)] = 7
-    sizes.update(
-        operator_wrench=6,
-        operator_hand_target=7,
-        gripper_command=1,
-        remote_reference_pose=7,
-        remote_reference_velocity=6,
-    )
-    layout = make_layout(
+    """The features a recording of ``task``'s trials has
+    (:func:`~drake_teleop.recording.features.teleop_features`): the Pandas' signals, each
+    side's free objects' poses and the cameras of ``record``."""
+    sizes = {
+        object_pose_signal(side, name): 7
+        for side in EVENT_SIDES
+        for name in free_objects(task, side)
+    }
+    return teleop_features(
+        trial_robots(),
         sizes,
-        joint_names={side: list(r.arm_joints) for side, r in robots.items()},
         cameras=record.camera_names,
         image_shape=(record.height, record.width, 3),
     )
-    return layout.features()
-
-
-def _target(record: RecordConfig, out) -> tuple[Path | None, str]:
-    if record.to:
-        return Path(record.to), "--record-to"
-    return (None if out is None else Path(out) / "dataset"), "--record"
 
 
 def check_recording(record: RecordConfig, task: TaskConfig, out=None) -> None:
-    """Refuses, in one line and before anything is fitted or written, a recording that
-    cannot be made: no lerobot package, a target folder that is neither new, empty nor a
-    dataset, or a dataset whose features or rate differ from this run's.
-
-    Args:
-        out: the run folder, when known (its ``dataset/`` is the target without
-            ``record.to``).
-    """
-    if not record.active:
-        return
-    check_lerobot()
-    root, option = _target(record, out)
-    if root is None:
-        return
-    check_new_folder(root, option=option)
-    if (root / "meta" / "info.json").is_file():
-        features = expected_features(task, record)
-        check_append(root, features, int(round(record.rate_hz)), option=option)
+    """:func:`~drake_teleop.recording.session.check_recording` of a recording of
+    ``task``'s trials into the run folder ``out``: one line, before any work."""
+    if record.active:
+        session.check_recording(record, expected_features(task, record), out)
 
 
 def make_recording(record: RecordConfig, task: TaskConfig, out) -> Recording | None:

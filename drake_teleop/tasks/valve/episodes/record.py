@@ -10,13 +10,12 @@ dataset's ``meta/drake_teleop_episodes.jsonl`` says about the trial.
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
 
-from drake_teleop.recording.dataset import check_append, check_lerobot, check_new_folder
-from drake_teleop.recording.features import make_layout
+from drake_teleop.recording import session
+from drake_teleop.recording.features import teleop_features
 from drake_teleop.recording.session import MakeRecording, Recording
 from drake_teleop.tasks.valve.experiment_config import ValveExperimentConfig, dump_config
 from drake_teleop.tasks.valve.scene.geometry import grasp_transforms
@@ -32,60 +31,22 @@ __all__ = [
 
 
 def expected_features(config: ValveExperimentConfig, scene, robots: dict) -> dict:
-    """The features a recording of this run has, without building a diagram: the signals
-    the bilateral diagram logs for these robots (both simulated), the remote valves of
-    ``scene`` and the cameras of ``config.record``. Each trial's built diagram must give
-    the same (the recording checks it at the trial's first frame)."""
-    sizes = {}
-    for side, robot in robots.items():
-        sizes[f"{side}_arm_state"] = 2 * len(robot.arm_joints)
-        sizes[f"{side}_ee_pose"] = 7
-        if robot.gripper != "none":
-            sizes[f"{side}_gripper_width"] = 1
-    sizes.update(
-        operator_wrench=6,
-        operator_hand_target=7,
-        gripper_command=1,
-        remote_reference_pose=7,
-        remote_reference_velocity=6,
-    )
-    for i in range(len(scene.remote.valves)):  # named as trial_setup.make_config names them
-        sizes[f"remote_valve{i}_state"] = 2
+    """The features a recording of this run has
+    (:func:`~drake_teleop.recording.features.teleop_features`): these robots' signals,
+    the remote valves of ``scene`` and the cameras of ``config.record``."""
+    # Named as trial_setup.make_config names them.
+    sizes = {f"remote_valve{i}_state": 2 for i in range(len(scene.remote.valves))}
     rec = config.record
-    layout = make_layout(
-        sizes,
-        joint_names={side: list(r.arm_joints) for side, r in robots.items()},
-        cameras=rec.camera_names,
-        image_shape=(rec.height, rec.width, 3),
+    return teleop_features(
+        robots, sizes, cameras=rec.camera_names, image_shape=(rec.height, rec.width, 3)
     )
-    return layout.features()
-
-
-def _target(config: ValveExperimentConfig, out) -> tuple[Path | None, str]:
-    if config.record.to:
-        return Path(config.record.to), "--record-to"
-    return (None if out is None else Path(out) / "dataset"), "--record"
 
 
 def check_recording(config: ValveExperimentConfig, scene, robots: dict, out=None) -> None:
-    """Refuses, in one line and before anything is fitted or written, a recording that
-    cannot be made: no lerobot package, a target folder that is neither new, empty nor a
-    dataset, or a dataset whose features or rate differ from this run's.
-
-    Args:
-        out: the run folder, when known (its ``dataset/`` is the target without
-            ``record.to``).
-    """
-    if not config.record.active:
-        return
-    check_lerobot()
-    root, option = _target(config, out)
-    if root is None:
-        return
-    features = expected_features(config, scene, robots)
-    check_new_folder(root, option=option)
-    if (root / "meta" / "info.json").is_file():
-        check_append(root, features, int(round(config.record.rate_hz)), option=option)
+    """:func:`~drake_teleop.recording.session.check_recording` of this run's recording
+    into the run folder ``out``: one line, before any work."""
+    if config.record.active:
+        session.check_recording(config.record, expected_features(config, scene, robots), out)
 
 
 def make_recording(config: ValveExperimentConfig, out, robots: dict, scene) -> Recording | None:
