@@ -6,8 +6,14 @@ one-valve direct episode, transports it with the iterative mapping and the rigid
 and loads the transported dataset back with LeRobot.
 """
 
+import dataclasses
 import json
+import os
 import shutil
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -19,21 +25,25 @@ from drake_teleop.recording.dataset import EPISODES_FILE, REPO_ID, read_episode_
 from drake_teleop.recording.playback import HandTargetTrajectory
 from drake_teleop.robots import load_robot
 from drake_teleop.tasks.valve import scene as valve_scene
-from drake_teleop.tasks.valve.episodes.transport import (
+from drake_teleop.tasks.valve.episodes.transport_layouts import (
     Layout,
-    MappedHandTargetTrajectory,
-    SourceEpisode,
-    TransportError,
     apply_layout,
     check_layout,
-    check_valve_episode,
-    fit_transport,
-    gripper_events,
     layout_poses,
     layout_targets,
-    map_samples,
-    rigid_path,
     sample_layouts,
+)
+from drake_teleop.tasks.valve.episodes.transport_mapping import (
+    MappedHandTargetTrajectory,
+    fit_transport,
+    map_samples,
+)
+from drake_teleop.tasks.valve.episodes.transport_rigid import gripper_events, rigid_path
+from drake_teleop.tasks.valve.episodes.transport_run import TransportOptions, check_transport_out
+from drake_teleop.tasks.valve.episodes.transport_source import (
+    SourceEpisode,
+    TransportError,
+    check_valve_episode,
 )
 from drake_teleop.tasks.valve.scene.checks import check_scene
 from drake_teleop.tasks.valve.scene.config import SceneError
@@ -219,6 +229,49 @@ def test_bad_command_lines_are_one_line(tmp_path, capsys):
     assert "X,Y,Z,YAW_DEG" in err and len(err.strip().splitlines()) == 1
 
 
+def test_an_out_folder_resumes_only_a_transport_of_the_same_options(tmp_path):
+    """A folder's transport is resumed by one of the same dataset and sampler options,
+    whatever the layouts, methods and episodes asked for; anything else is one line
+    unless --force, which deletes nothing by itself."""
+    root, out = tmp_path / "ds", tmp_path / "out"
+    root.mkdir()
+    assert check_transport_out(out, root, TransportOptions()) is None  # new
+    out.mkdir()
+    assert check_transport_out(out, root, TransportOptions()) is None  # empty
+    saved = {"dataset": str(root), "options": dataclasses.asdict(TransportOptions(seed=3)),
+             "entries": {}, "sources": []}  # fmt: skip
+    (out / "summary.json").write_text(json.dumps(saved))
+    more = TransportOptions(
+        seed=3, layouts=20, methods=["nn"], baselines=["rigid"], episodes=[0, 1],
+        extra_layouts=[Layout([0.5, 0, 0.2], 0.0)],
+    )  # fmt: skip
+    assert check_transport_out(out, root, more) == saved
+    for opts, flag in [
+        (TransportOptions(seed=4), "--seed 3 (this command: 4)"),
+        (TransportOptions(seed=3, xy_range_m=0.1), "--xy-range 0.08 (this command: 0.1)"),
+        (TransportOptions(seed=3, yaw_range_deg=5.0), "--yaw-range-deg"),
+        (TransportOptions(seed=3, valve_jitter_m=0.01), "--valve-jitter"),
+        (TransportOptions(seed=3, handle_jitter_deg=1.0), "--handle-jitter-deg"),
+        (TransportOptions(seed=3, interp_s=0.5), "--interp-s"),
+    ]:
+        with pytest.raises(TransportError, match="--force") as e:
+            check_transport_out(out, root, opts)
+        assert flag in str(e.value) and "\n" not in str(e.value)
+        assert check_transport_out(out, root, opts, force=True) is None
+    with pytest.raises(TransportError, match="another dataset"):
+        check_transport_out(out, tmp_path / "other", TransportOptions(seed=3))
+    assert json.loads((out / "summary.json").read_text()) == saved  # nothing was deleted
+    (out / "summary.json").write_text("{")
+    with pytest.raises(TransportError, match="summary.json cannot be read"):
+        check_transport_out(out, root, TransportOptions(seed=3))
+    (out / "summary.json").unlink()
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(TransportError, match="holds no transport"):
+        check_transport_out(out, root, TransportOptions())
+    with pytest.raises(TransportError, match="holds notes.txt"):
+        check_transport_out(out, root, TransportOptions(), force=True)
+
+
 # --- a recorded episode, transported ----------------------------------------------------
 
 
@@ -271,9 +324,127 @@ def test_a_recorded_episode_transports_to_new_layouts(recorded, capsys):
     names = list(ds.features["observation.environment_state"]["names"])
     angle = float(last["observation.environment_state"][names.index("remote_valve0.angle")])
     assert np.rad2deg(angle) >= 85
-    # A second transport into the same folder needs --force.
-    assert cli.main(argv) == 2
-    assert "--force" in capsys.readouterr().err
+    # The same command again finds every run done and runs none; another seed into the
+    # same folder is refused, the folder unchanged.
+    before = (out / "summary.json").read_text()
+    assert cli.main(argv) == 0
+    assert "6 runs planned, 6 already in" in capsys.readouterr().out
+    assert ds.meta.total_episodes == 4 == len(read_episode_metadata(out / "dataset"))
+    assert cli.main([*argv, "--seed", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "--seed 0 (this command: 1)" in err and "--force" in err
+    assert (
+        json.loads(before)["entries"] == json.loads((out / "summary.json").read_text())["entries"]
+    )
+
+
+#: Entry and metadata fields that time the run (they differ between any two runs).
+_TIMES = ("wall_s", "fit_wall_s", "wall_time_s", "train_time_s", "cpu_time_s",
+          "cpu_real_time_factor", "real_time_factor", "mapping_eval_ms")  # fmt: skip
+
+
+def _untimed(x):
+    if isinstance(x, dict):
+        return {k: _untimed(v) for k, v in x.items() if k not in _TIMES}
+    if isinstance(x, list):
+        return [_untimed(v) for v in x]
+    return x
+
+
+def _frames(root):
+    import pandas as pd
+
+    files = sorted((root / "data").rglob("*.parquet"))
+    frame = pd.concat([pd.read_parquet(f) for f in files]).reset_index(drop=True)
+    return {c: np.stack(frame[c].to_numpy()) for c in frame.columns}
+
+
+@pytest.mark.slow
+def test_runs_resume_into_the_same_out_and_fan_out_to_dask_workers_alike(recorded, capsys):
+    """One layout, then two into the same --out: the second command runs only the new
+    layout and appends its episode. Two layouts on two Dask workers into another folder
+    give the same summary entries, to the bit (times aside), and the same episodes."""
+    root, a, b = recorded / "rec" / "dataset", recorded / "serial", recorded / "workers"
+    argv = ["transport", str(root), "--method", "iterative", "--no-progress"]
+    assert cli.main([*argv, "--layouts", "1", "--out", str(a)]) == 0
+    assert "1 runs planned, 0 already in" in capsys.readouterr().out
+    first = json.loads((a / "summary.json").read_text())["entries"]["iterative"]["runs"]
+    assert cli.main([*argv, "--layouts", "2", "--out", str(a)]) == 0
+    assert "2 runs planned, 1 already in" in capsys.readouterr().out
+    serial = json.loads((a / "summary.json").read_text())
+    assert serial["complete"] is True and serial["this_command"]["ran"] == 1
+    runs = serial["entries"]["iterative"]["runs"]
+    assert [r["layout_index"] for r in runs] == [0, 1] and runs[0] == first[0]  # not rerun
+    assert serial["entries"]["iterative"]["layouts_tried"] == 2
+    meta = read_episode_metadata(a / "dataset")
+    assert [m["transport"]["layout_index"] for m in meta] == [0, 1]
+    assert [r["dataset_episode"] for r in runs] == [0, 1]
+    assert cli.main([*argv, "--layouts", "2", "--workers", "2", "--out", str(b)]) == 0
+    assert "2 run now" in capsys.readouterr().out
+    fanned = json.loads((b / "summary.json").read_text())
+    assert fanned["machine"]["process_layout"] == "Dask workers (2)"
+    assert fanned["this_command"]["workers"] == 2
+    assert _untimed(fanned["entries"]) == _untimed(serial["entries"])
+    assert _untimed(read_episode_metadata(b / "dataset")) == _untimed(meta)
+    fa, fb = _frames(a / "dataset"), _frames(b / "dataset")
+    assert fa.keys() == fb.keys() and len(fa["index"]) > 100
+    for k in fa:
+        np.testing.assert_array_equal(fa[k], fb[k], err_msg=k)
+
+
+@pytest.mark.slow
+def test_a_signal_keeps_the_finished_runs_and_the_same_command_resumes(recorded, capsys):
+    """SIGTERM during the second of two runs: exit 130, the first run's entry and episode
+    kept (complete: false, the dataset loads); the same command then runs the second."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root, out = recorded / "rec" / "dataset", recorded / "stopped"
+    args = ["transport", str(root), "--layouts", "2", "--method", "iterative", "--out", str(out)]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "drake_teleop.cli", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
+    t0 = time.monotonic()
+    while not (out / "summary.json").exists():  # written after the first run
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() - t0 < 300, "no summary.json after 300 s"
+        time.sleep(0.2)
+    time.sleep(2.0)  # inside the second run's simulation
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "SIGTERM: stopping" in err and "the same command resumes" in err
+    assert "Traceback" not in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False
+    assert [r["layout_index"] for r in summary["entries"]["iterative"]["runs"]] == [0]
+    ds = LeRobotDataset(REPO_ID, root=out / "dataset", video_backend="pyav")
+    assert ds.meta.total_episodes == 1
+    assert cli.main([*args, "--no-progress"]) == 0
+    assert "2 runs planned, 1 already in" in capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is True
+    assert [r["layout_index"] for r in summary["entries"]["iterative"]["runs"]] == [0, 1]
+    meta = read_episode_metadata(out / "dataset")
+    assert [m["transport"]["layout_index"] for m in meta] == [0, 1]
+
+
+@pytest.mark.slow
+def test_an_address_no_scheduler_answers_at_is_one_line_and_writes_nothing(
+    recorded, capsys, tmp_path
+):
+    import dask
+
+    root, out = recorded / "rec" / "dataset", tmp_path / "o"
+    argv = ["transport", str(root), "--layouts", "1", "--out", str(out)]
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        assert cli.main([*argv, "--address", "tcp://127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err
+    assert "--address tcp://127.0.0.1:9: cannot reach the Dask scheduler" in err
+    assert len(err.strip().splitlines()) == 1 and not out.exists()
 
 
 @pytest.mark.slow

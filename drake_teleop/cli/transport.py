@@ -1,21 +1,24 @@
 """``drake-teleop transport DATASET --layouts N``: move a recorded valve episode to new
 layouts of the valve block, through a fitted mapping or the rigid per-segment baseline,
-execute each in physics and write ``summary.json`` and a dataset of the transported
-episodes."""
+execute each in physics (in this process, or on a Dask cluster's workers) and write
+``summary.json`` and a dataset of the transported episodes; a rerun into the same
+``--out`` resumes."""
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
 import os
-import shutil
+import sys
 from pathlib import Path
 
-from drake_teleop.cli.options.values import non_negative_int
-from drake_teleop.common.out_dir import check_out_dir
+from drake_teleop.cli.options.values import non_negative_int, positive_int
+from drake_teleop.common import interrupt
+from drake_teleop.common.errors import EXIT_INTERRUPTED
 from drake_teleop.recording.dataset import INSTALL_HINT
-from drake_teleop.tasks.valve.episodes.transport import BASELINES, METHODS, Layout, TransportError
+from drake_teleop.tasks.valve.episodes.transport_layouts import Layout
 from drake_teleop.tasks.valve.episodes.transport_run import TransportOptions, run_transport
+from drake_teleop.tasks.valve.episodes.transport_source import BASELINES, METHODS, TransportError
 
 EPILOG = (
     "Valve task only. Each layout moves the remote valve block (position and yaw, within "
@@ -23,7 +26,13 @@ EPILOG = (
     "a direct-mapping bilateral run whose remote robot turns the new layout's valves. "
     "Success: every task valve turned >= 85 deg. Writes OUT/summary.json (per method and "
     "baseline: success rate, layouts tried, failures by cause, largest end-effector "
-    "acceleration) and OUT/dataset (one episode per run, failed ones flagged)."
+    "acceleration) and OUT/dataset (one episode per run, failed ones flagged). Rerunning "
+    "into the same --out resumes: the runs it holds (same source episode, layout and method) "
+    "are not run again, the missing ones are appended; other sampler options (--seed, the "
+    "ranges, the jitters, --interp-s) are refused unless --force replaces the folder's "
+    "transport. exit status: 0 done; 2 bad input (one line; nothing ran); 130 stopped by "
+    'Ctrl-C or SIGTERM (the runs so far are kept, summary.json says "complete": false; the '
+    "same command resumes)"
 )
 
 
@@ -81,8 +90,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out", type=Path, default=Path("runs/transport"), help="output folder (runs/transport)"
     )
     parser.add_argument(
-        "--force", action="store_true", help="replace an earlier transport's files in --out"
+        "--force",
+        action="store_true",
+        help="replace the transport in --out (its summary.json and dataset/) rather than resume it",
     )
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=1,
+        metavar="W",
+        help="run on a local Dask cluster of W worker processes (default 1: one run after "
+        "the other in this process; ignored with --address)",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        metavar="HOST:PORT",
+        help="run on an existing Dask scheduler, e.g. tcp://10.0.0.5:8786 (its workers need "
+        "the package, not the dataset: this process reads it and writes --out)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
         "--interp-s",
         type=_non_negative_float,
@@ -130,27 +157,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _check_out(out: Path, force: bool) -> None:
-    check_out_dir(out, error=TransportError)
-    mine = [out / "summary.json", out / "dataset"]
-    if out.is_dir() and any(out.iterdir()):
-        if not force:
-            raise TransportError(
-                f"--out {out}: the folder is not empty; name a new one or pass --force"
-            )
-        others = [p for p in out.iterdir() if p not in mine]
-        if others:
-            raise TransportError(
-                f"--out {out}: --force replaces only a transport's summary.json and dataset/, "
-                f"and the folder holds {others[0].name}"
-            )
-        for p in mine:
-            if p.is_dir():
-                shutil.rmtree(p)
-            elif p.exists():
-                p.unlink()
-
-
 def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     baselines = list(dict.fromkeys(args.baseline or []))
@@ -159,7 +165,6 @@ def run(args: argparse.Namespace) -> int:
         raise TransportError("--layouts 0 and no --layout: nothing to transport to")
     if not args.dataset.is_dir():
         raise TransportError(f"DATASET {args.dataset}: no such folder")
-    _check_out(args.out, args.force)
     if importlib.util.find_spec("lerobot") is None:
         raise TransportError(
             f"transport reads and writes LeRobot datasets: it needs the lerobot package; "
@@ -178,7 +183,24 @@ def run(args: argparse.Namespace) -> int:
         handle_jitter_deg=args.handle_jitter_deg,
         extra_layouts=list(args.layout),
     )
-    summary = run_transport(args.dataset, args.out, opts)
+    # A signal ends the run under way at its next simulation step (in this process; it is
+    # dropped) or cancels the unfinished runs at the next poll (0.1 s, on a cluster): the
+    # finished runs stay, the summary says incomplete.
+    with interrupt.graceful_signals("transport"):
+        summary = run_transport(
+            args.dataset,
+            args.out,
+            opts,
+            force=args.force,
+            workers=args.workers,
+            address=args.address,
+            progress=not args.no_progress,
+        )
+    done = summary["this_command"]
+    print(
+        f"transport: {done['planned']} runs planned, {done['already_done']} already in "
+        f"{args.out}, {done['ran']} run now"
+    )
     for name, e in summary["entries"].items():
         acc = e["max_ee_accel"]
         print(
@@ -187,4 +209,11 @@ def run(args: argparse.Namespace) -> int:
             + ("" if acc is None else f", largest end-effector acceleration {acc:.2f} m/s^2")
         )
     print(f"wrote {args.out / 'summary.json'} and {args.out / 'dataset'}")
+    if interrupt.requested():
+        print(
+            f"transport: interrupted by {interrupt.reason()}, incomplete "
+            f"({args.out / 'summary.json'}); the same command resumes",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
     return 0
