@@ -38,15 +38,14 @@ from drake_teleop.common.plan import announce, check_plan
 from drake_teleop.tasks.pick.record import check_recording, make_recording
 from drake_teleop.tasks.pick.trials import (
     METHODS,
-    check_runnable,
     format_task_table,
     run_task_trials,
     sample_task_trials,
     trials_plan,
 )
+from drake_teleop.tasks.runner_choice import task_runner
 from drake_teleop.tasks.schema import load_task, task_path
 from drake_teleop.tasks.schema.config import TaskError
-from drake_teleop.tasks.valve.scene.task_scene import scene_from_task
 
 HELP = "run a task (valve, pick_place, peg_in_hole or a task file) with each mapping method"
 
@@ -131,16 +130,10 @@ def _load(name: str):
     path = task_path(name)
     task = load_task(path)
     try:
-        scene_from_task(task)
-    except TaskError as why_not_valve:
-        try:
-            check_runnable(task)
-        except TaskError as e:
-            raise TaskError(
-                f"{path}: {e}; nor does the valve runner take it ({why_not_valve})"
-            ) from None
-        return task, path, False
-    return task, path, True
+        runner = task_runner(task)
+    except TaskError as e:
+        raise TaskError(f"{path}: {e}") from None
+    return task, path, runner == "valve"
 
 
 def run(args: argparse.Namespace) -> int:

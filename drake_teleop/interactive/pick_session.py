@@ -16,70 +16,28 @@ largest ``at_frame`` distance and angle), as a trial of ``drake-teleop run TASK`
 
 from __future__ import annotations
 
-import copy
 import time
 from pathlib import Path
 
 import numpy as np
 
-from drake_teleop.interactive.session import InteractiveSession
-from drake_teleop.operators.meshcat_operator import MeshcatOperator
+from drake_teleop.interactive.session import InteractiveSession, add_meshcat_operator
 from drake_teleop.operators.meshcat_operator_config import MeshcatOperatorConfig
 from drake_teleop.tasks.operator_plan import plan_goals
-from drake_teleop.tasks.pick.trial import METHODS, fit_task_mapping, task_bilateral_config
+from drake_teleop.tasks.pick.trial import (
+    METHODS,
+    TrialObjects,
+    fit_task_mapping,
+    judge_task,
+    task_bilateral_config,
+)
 from drake_teleop.tasks.pick.trials import check_runnable
 from drake_teleop.tasks.schema.config import EVENT_SIDES, TaskConfig
 from drake_teleop.tasks.schema.geometry import fit_poses
-from drake_teleop.tasks.schema.plant import TaskObjectsExtension
-from drake_teleop.tasks.schema.success import evaluate_success
 from drake_teleop.tasks.valve.scene.geometry import cube_grid
 from drake_teleop.tasks.valve.trial_setup import ReplayExtension
 from drake_teleop.teleop.bilateral import MakeBilateralTeleopDiagram
 from drake_teleop.teleop.meshcat_view import draw_workspace_grid
-
-
-class _SideObjects(TaskObjectsExtension):
-    """The task's objects on the sides listed (the direct mapping: the remote one, as in
-    the pick-and-place runner: its hand aims at the remote objects through the bases)."""
-
-    def __init__(self, task: TaskConfig, base: Path | None, sides):
-        super().__init__(task, base)
-        self.sides = sides
-
-    def add_to_plant(self, side: str, plant, side_config) -> None:
-        if side in self.sides:
-            super().add_to_plant(side, plant, side_config)
-
-
-def judge_task(task: TaskConfig, objects, plants, root_context, base=None) -> dict:
-    """The task's success predicates on the remote side (and the local one, where it
-    holds the objects) at ``root_context``.
-
-    Returns:
-        ``{"name", "success", "checks", "placement_error_m", "placement_error_deg",
-        "local_checks"}``: ``success`` every remote predicate met; the placement errors the
-        largest ``at_frame`` distance and angle (``None`` without one); ``local_checks``
-        ``None`` when the local world has no objects.
-    """
-
-    def judged(side: str) -> list[dict]:
-        ctx = plants[side].GetMyContextFromRoot(root_context)
-        X_WO = {n: f.CalcPoseInWorld(ctx) for n, f in objects.added[side].frames.items()}
-        t = copy.deepcopy(task)
-        for s in t.success:
-            s.side = side
-        return evaluate_success(t, {side: X_WO}, base=base)
-
-    checks = judged("remote")
-    placed = [c for c in checks if c["check"] == "at_frame"]
-    return {
-        "name": task.name,
-        "success": bool(all(c["ok"] for c in checks)),
-        "checks": checks,
-        "placement_error_m": max((c["distance_m"] for c in placed), default=None),
-        "placement_error_deg": max((c["angle_deg"] for c in placed), default=None),
-        "local_checks": judged("local") if "local" in objects.added else None,
-    }
 
 
 def reach_range(task: TaskConfig, method: str, X_WE0, base=None, margin: float = 0.05) -> float:
@@ -119,7 +77,6 @@ def build_pick_session(
     """
     from pydrake.geometry import MeshcatAnimation
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput
 
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {METHODS}")
@@ -135,38 +92,14 @@ def build_pick_session(
     config.operator = operator_config.hand
     config.meshcat_publish_period = 1.0 / fps
     replay = ReplayExtension(MeshcatAnimation(frames_per_second=25))
-    objects = _SideObjects(task, base, ("remote",) if method == "direct" else EVENT_SIDES)
+    sides = ("remote",) if method == "direct" else EVENT_SIDES
+    objects = TrialObjects(task, base, sides, config.log_period)
     teleop = MakeBilateralTeleopDiagram(
         config, mapping, script=None, meshcat=meshcat, extensions=[replay, objects]
     )
     builder = DiagramBuilder()
     builder.AddSystem(teleop.diagram)
-    operator = builder.AddSystem(
-        MeshcatOperator(
-            meshcat,
-            teleop.plants["local"],
-            teleop.robots["local"].end_effector_frame,
-            X_WE0,
-            operator_config,
-            initial_gripper_width=config.operator.initial_gripper_width,
-        )
-    )
-    operator.set_name("meshcat_operator")
-    d = teleop.diagram
-    builder.Connect(d.GetOutputPort("local_ee_pose"), operator.GetInputPort("ee_pose"))
-    builder.Connect(d.GetOutputPort("local_ee_velocity"), operator.GetInputPort("ee_velocity"))
-    builder.Connect(
-        operator.GetOutputPort("applied_spatial_force"),
-        d.GetInputPort("local_applied_spatial_force"),
-    )
-    builder.Connect(
-        operator.GetOutputPort("gripper_width"), d.GetInputPort("gripper_width_command")
-    )
-    loggers = {}
-    for port, name in (("wrench", "operator_wrench"), ("hand_target", "operator_hand_target")):
-        logger = LogVectorOutput(operator.GetOutputPort(port), builder, config.log_period)
-        logger.set_name(f"{name}_logger")
-        loggers[name] = logger
+    operator, loggers = add_meshcat_operator(builder, teleop, meshcat, X_WE0, operator_config)
     diagram = builder.Build()
     diagram.set_name("interactive_teleop")
 
@@ -191,4 +124,4 @@ def build_pick_session(
     )
 
 
-__all__ = ["build_pick_session", "judge_task", "reach_range"]
+__all__ = ["build_pick_session", "reach_range"]

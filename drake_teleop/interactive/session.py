@@ -88,6 +88,57 @@ class InteractiveSession:
     judge: object = None
 
 
+def add_meshcat_operator(builder, teleop, meshcat, X_WE0, operator_config, *, to_recorder=False):
+    """Adds the page's :class:`MeshcatOperator` beside the bilateral diagram ``teleop``
+    (already in ``builder``) and connects it as the local robot's operator: the local end
+    effector's pose and velocity in, the applied force and the gripper command out, and
+    loggers of its wrench and hand target.
+
+    Args:
+        X_WE0: the local end effector's start pose (the sliders' origin).
+        to_recorder: also feed the wrench and hand target to the recorder inside
+            ``teleop`` (its ``recorder_*`` inputs: a recorded session).
+
+    Returns:
+        ``(operator, loggers)``: the operator and ``{signal name: logger}``.
+    """
+    from pydrake.systems.primitives import LogVectorOutput
+
+    config = teleop.config
+    operator = builder.AddSystem(
+        MeshcatOperator(
+            meshcat,
+            teleop.plants["local"],
+            teleop.robots["local"].end_effector_frame,
+            X_WE0,
+            operator_config,
+            initial_gripper_width=config.operator.initial_gripper_width,
+        )
+    )
+    operator.set_name("meshcat_operator")
+    d = teleop.diagram
+    builder.Connect(d.GetOutputPort("local_ee_pose"), operator.GetInputPort("ee_pose"))
+    builder.Connect(d.GetOutputPort("local_ee_velocity"), operator.GetInputPort("ee_velocity"))
+    builder.Connect(
+        operator.GetOutputPort("applied_spatial_force"),
+        d.GetInputPort("local_applied_spatial_force"),
+    )
+    builder.Connect(
+        operator.GetOutputPort("gripper_width"), d.GetInputPort("gripper_width_command")
+    )
+    signals = (("wrench", "operator_wrench"), ("hand_target", "operator_hand_target"))
+    if to_recorder:
+        # The recorder sits in the bilateral diagram; this operator outside it.
+        for port, name in signals:
+            builder.Connect(operator.GetOutputPort(port), d.GetInputPort(f"recorder_{name}"))
+    loggers = {}
+    for port, name in signals:
+        logger = LogVectorOutput(operator.GetOutputPort(port), builder, config.log_period)
+        logger.set_name(f"{name}_logger")
+        loggers[name] = logger
+    return operator, loggers
+
+
 def build_session(
     scene: ValveSceneConfig,
     method: str,
@@ -113,7 +164,6 @@ def build_session(
     """
     from pydrake.geometry import MeshcatAnimation
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput
 
     if method not in valve_fits.METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {valve_fits.METHODS}")
@@ -152,36 +202,9 @@ def build_session(
     )
     builder = DiagramBuilder()
     builder.AddSystem(teleop.diagram)
-    operator = builder.AddSystem(
-        MeshcatOperator(
-            meshcat,
-            teleop.plants["local"],
-            teleop.robots["local"].end_effector_frame,
-            X_WE0,
-            operator_config,
-            initial_gripper_width=config.operator.initial_gripper_width,
-        )
+    operator, loggers = add_meshcat_operator(
+        builder, teleop, meshcat, X_WE0, operator_config, to_recorder=recording is not None
     )
-    operator.set_name("meshcat_operator")
-    d = teleop.diagram
-    builder.Connect(d.GetOutputPort("local_ee_pose"), operator.GetInputPort("ee_pose"))
-    builder.Connect(d.GetOutputPort("local_ee_velocity"), operator.GetInputPort("ee_velocity"))
-    builder.Connect(
-        operator.GetOutputPort("applied_spatial_force"),
-        d.GetInputPort("local_applied_spatial_force"),
-    )
-    builder.Connect(
-        operator.GetOutputPort("gripper_width"), d.GetInputPort("gripper_width_command")
-    )
-    if recording is not None:
-        # The recorder sits in the bilateral diagram; this operator outside it.
-        for port, name in (("wrench", "operator_wrench"), ("hand_target", "operator_hand_target")):
-            builder.Connect(operator.GetOutputPort(port), d.GetInputPort(f"recorder_{name}"))
-    loggers = {}
-    for port, name in (("wrench", "operator_wrench"), ("hand_target", "operator_hand_target")):
-        logger = LogVectorOutput(operator.GetOutputPort(port), builder, config.log_period)
-        logger.set_name(f"{name}_logger")
-        loggers[name] = logger
     diagram = builder.Build()
     diagram.set_name("interactive_teleop")
 

@@ -55,6 +55,7 @@ __all__ = [
     "TrialObjects",
     "fit_task_mapping",
     "free_objects",
+    "judge_task",
     "object_pose_signal",
     "run_task_trial",
     "simulate_task_trial",
@@ -169,6 +170,47 @@ class TrialObjects(TaskObjectsExtension):
             logger = LogVectorOutput(system.get_output_port(), builder, self.log_period)
             logger.set_name(f"{signal}_logger")
             loggers[signal] = logger
+
+
+def _object_poses(objects, plants, side: str, root_context) -> dict:
+    """``{name: X_WO}`` of the objects ``objects`` added to ``side``'s plant."""
+    ctx = plants[side].GetMyContextFromRoot(root_context)
+    return {n: f.CalcPoseInWorld(ctx) for n, f in objects.added[side].frames.items()}
+
+
+def judge_task(task: TaskConfig, objects, plants, root_context, base=None) -> dict:
+    """The task's success predicates on the remote side (and the local one, where it
+    holds the objects) at ``root_context``.
+
+    Args:
+        objects: the :class:`~drake_teleop.tasks.schema.plant.TaskObjectsExtension` that
+            put the task's objects in ``plants``.
+        plants: ``{side: MultibodyPlant}``.
+
+    Returns:
+        ``{"name", "success", "checks", "placement_error_m", "placement_error_deg",
+        "local_checks"}``: ``success`` every remote predicate met; the placement errors the
+        largest ``at_frame`` distance and angle (``None`` without one); ``local_checks``
+        ``None`` when the local world has no objects.
+    """
+
+    def judged(side: str) -> list[dict]:
+        t = copy.deepcopy(task)
+        for s in t.success:
+            s.side = side
+        X_WO = _object_poses(objects, plants, side, root_context)
+        return evaluate_success(t, {side: X_WO}, base=base)
+
+    checks = judged("remote")
+    placed = [c for c in checks if c["check"] == "at_frame"]
+    return {
+        "name": task.name,
+        "success": bool(all(c["ok"] for c in checks)),
+        "checks": checks,
+        "placement_error_m": max((c["distance_m"] for c in placed), default=None),
+        "placement_error_deg": max((c["angle_deg"] for c in placed), default=None),
+        "local_checks": judged("local") if "local" in objects.added else None,
+    }
 
 
 def task_bilateral_config(task: TaskConfig, mapping, stiffness_scale: float = 1.0):
@@ -335,35 +377,28 @@ def simulate_task_trial(
     if complete:
         sim.AdvanceTo(t_done + SETTLE_S)  # the objects at rest after the release
 
-    def poses(side: str) -> dict:
-        plant_ctx = handles.plants[side].GetMyContextFromRoot(ctx)
-        return {n: f.CalcPoseInWorld(plant_ctx) for n, f in objects.added[side].frames.items()}
-
-    def judged(side: str) -> list[dict]:
-        t = copy.deepcopy(task)
-        for s in t.success:
-            s.side = side
-        return evaluate_success(t, {side: poses(side)}, base=base)
-
-    checks = judged("remote")
-    placed = [c for c in checks if c["check"] == "at_frame"]
+    verdict = judge_task(task, objects, handles.plants, ctx, base=base)
     logs = logs_to_dict(handles, ctx)
     t = logs["operator_wrench_t"]
     force = np.linalg.norm(logs["operator_wrench"][t <= t_done + 1e-9, 3:], axis=1)
     metrics = {
         "method": method,
-        "success": bool(all(c["ok"] for c in checks)),
-        "checks": checks,
-        "placement_error_m": max((c["distance_m"] for c in placed), default=None),
-        "placement_error_deg": max((c["angle_deg"] for c in placed), default=None),
+        "success": verdict["success"],
+        "checks": verdict["checks"],
+        "placement_error_m": verdict["placement_error_m"],
+        "placement_error_deg": verdict["placement_error_deg"],
         "duration_s": float(t_done),
         "sim_time_s": float(ctx.get_time()),
         "operator_done": bool(op.is_done(op_ctx)),
         "interaction_force_n": float(force.mean()),
         "force_std_n": float(force.std()),
-        "local_checks": judged("local") if method != "direct" else None,
+        "local_checks": verdict["local_checks"],
         "object_poses": {
-            side: {n: _pose_vector(X).tolist() for n, X in poses(side).items()} for side in sides
+            side: {
+                n: _pose_vector(X).tolist()
+                for n, X in _object_poses(objects, handles.plants, side, ctx).items()
+            }
+            for side in sides
         },
         "complete": complete,
         "wall_s": time.perf_counter() - wall0,
