@@ -155,7 +155,7 @@ def _rows(runs: Path, study: str):
     path = runs / study / "results.parquet"
     if not path.is_file():
         return None
-    from drake_teleop.sweep.sweep_config import ALIASES
+    from drake_teleop.sweep.grid_keys import ALIASES
 
     frame = pd.read_parquet(path)
     # A spec keyed by config paths (run.local_joint_damping): its columns by the short

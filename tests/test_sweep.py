@@ -11,20 +11,13 @@ import pandas as pd
 import pytest
 
 from drake_teleop.cli import main as cli
+from drake_teleop.sweep.grid_keys import ALIASES, CONFIG_PATHS, SweepSpecError, grid_key
 from drake_teleop.sweep.results import compare_summaries
 from drake_teleop.sweep.sweep import (
     _fit_key,
     expand,
 )
-from drake_teleop.sweep.sweep_config import (
-    ALIASES,
-    CONFIG_PATHS,
-    SweepSpecError,
-    check_spec,
-    grid_key,
-    load_sweep_spec,
-    sweep_plan,
-)
+from drake_teleop.sweep.sweep_config import check_spec, load_sweep_spec, sweep_plan
 from drake_teleop.tasks.pick.trials import sample_task_trials, trials_plan
 from drake_teleop.tasks.schema import TASK_DIR, load_task
 from drake_teleop.tasks.valve import scene as valve_scene
