@@ -688,3 +688,37 @@ def test_the_shipped_peg_in_hole_task():
         np.testing.assert_allclose(d, [0.0, 0.0, -0.05], atol=1e-12)
     X_l, X_r = (frame_transforms(task, s)["peg_in_hole"] for s in ("local", "remote"))
     assert np.linalg.norm(X_l.translation() - X_r.translation()) > 0.05
+
+
+@pytest.mark.slow
+def test_an_nn_task_mapping_is_trained_once_per_layout(tmp_path, monkeypatch):
+    # The cache is keyed by the fitted frames: the same layout reads the entry (training
+    # again would fail here), a moved object trains and stores a second one.
+    from drake_teleop.mappings import FlowMapping
+    from drake_teleop.tasks.pick.trial import fit_task_mapping
+    from drake_teleop.tasks.pick.trials import perturb_task, sample_task_trials
+    from drake_teleop.tasks.valve import fits
+
+    path = TASK_DIR / "peg_in_hole.yaml"
+    task = load_task(path)
+    first = fit_task_mapping(task, "nn", path.parent, cache_dir=tmp_path)
+    assert first.fit_report.converged
+    assert len(list(tmp_path.glob("flow_*.npz"))) == 1
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("trained again")
+
+    with monkeypatch.context() as m:
+        m.setattr(fits.FlowMapping, "fit", no_training)
+        again = fit_task_mapping(task, "nn", path.parent, cache_dir=tmp_path)
+    p, q = np.array([[0.5, 0.1, 0.2]]), np.array([[0.0, 1.0, 0.0, 0.0]])
+    for a, b in zip(again.forward(p, q), first.forward(p, q), strict=True):
+        np.testing.assert_array_equal(a, b)
+    moved = perturb_task(task, sample_task_trials(2, 0)[1])
+    assert isinstance(fit_task_mapping(moved, "nn", path.parent, cache_dir=tmp_path), FlowMapping)
+    assert len(list(tmp_path.glob("flow_*.npz"))) == 2
+    # No cache: nothing read or written.
+    with monkeypatch.context() as m:
+        m.setattr(fits.FlowMapping, "fit", no_training)
+        with pytest.raises(AssertionError, match="trained again"):
+            fit_task_mapping(task, "nn", path.parent, cache_dir=False)

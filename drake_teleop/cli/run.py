@@ -6,10 +6,10 @@ valve kind (one block with valves on each side, the valve plan:
 experiment exactly as ``drake-teleop valve --scene TASK`` does, every option of ``valve``
 passed through; any other task through the pick-and-place runner
 (:func:`~drake_teleop.tasks.pick.trials.run_task_trials`), which takes ``--method``,
-``--trials``, ``--seed``, ``--out``, ``--force``, ``--no-plots``, ``--no-limits`` and the
-recording options (``--record``, ``--record-to``, ``--record-rate-hz``, ``--cameras``:
-:mod:`drake_teleop.tasks.pick.record`) and refuses the valve experiment's other options in
-one line.
+``--trials``, ``--seed``, ``--out``, ``--force``, ``--no-plots``, ``--no-limits``,
+``--no-cache`` and the recording options (``--record``, ``--record-to``,
+``--record-rate-hz``, ``--cameras``: :mod:`drake_teleop.tasks.pick.record`) and refuses the
+valve experiment's other options in one line.
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ EPILOG = (
     "a task file of that kind) runs through the valve experiment, the same run as "
     "drake-teleop valve --scene TASK with the same options; any other task through the "
     "pick-and-place runner (ideal scripted operator; --method, --trials, --seed, --out, "
-    "--force, --no-plots, --no-limits, and --record, --record-to, --record-rate-hz, "
+    "--force, --no-plots, --no-limits, --no-cache, and --record, --record-to, --record-rate-hz, "
     "--cameras: one LeRobot episode per trial, its state the robots', its environment "
     "state the free objects' true poses on both sides). Either writes summary.json (per "
     "method success_rate, duration_s, interaction_force_n and remote_valve_angles_deg or "
@@ -72,6 +72,7 @@ PICK_OPTIONS = (
     "force",
     "no_plots",
     "no_limits",
+    "no_cache",
     "record",
     "record_to",
     "record_rate_hz",
@@ -155,8 +156,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(
             f"{', '.join(given)}: {task.name!r} is a pick-and-place task, whose runner takes "
             "only --method, --trials, --seed, --out, --force, --no-plots, --no-limits, "
-            "--record, --record-to, --record-rate-hz and --cameras (the others are the "
-            "valve experiment's)"
+            "--no-cache, --record, --record-to, --record-rate-hz and --cameras (the others "
+            "are the valve experiment's)"
         )
     return _run_pick(args, task, path)
 
@@ -223,6 +224,7 @@ def _run_pick(args: argparse.Namespace, task, path: Path) -> int:
             summary = run_task_trials(
                 task, methods, trial_params, out,
                 base=path.parent, task_file=str(path), seed=seed, recording=recording,
+                cache_dir=False if getattr(args, "no_cache", False) else None,
             )  # fmt: skip
         stopped = interrupt.requested()
         manifest.finish("interrupted" if stopped else "complete")

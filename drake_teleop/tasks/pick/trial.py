@@ -13,7 +13,7 @@ operator of the caller's (a replay's), returning the Drake logs too. The free ob
 poses are logged as ``<side>_object_<name>_pose`` (what a recording's environment state
 holds).
 
-Not yet: servoed objects (events), the camera operator and the NN cache.
+Not yet: servoed objects (events) and the camera operator.
 """
 
 import copy
@@ -28,14 +28,19 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from drake_teleop.common import interrupt
 from drake_teleop.common.pose_config import PoseConfig
-from drake_teleop.mappings import DirectMapping, FlowMapping, IterativeMapping
+from drake_teleop.mappings import DirectMapping, IterativeMapping
 from drake_teleop.robots.panda import GripperConfig
 from drake_teleop.tasks.operator_plan import plan_goals
 from drake_teleop.tasks.schema.config import EVENT_SIDES, TaskConfig, TaskError
 from drake_teleop.tasks.schema.geometry import fit_poses, object_transforms
 from drake_teleop.tasks.schema.plant import TaskObjectsExtension
 from drake_teleop.tasks.schema.success import evaluate_success
-from drake_teleop.tasks.valve.fits import ITERATIVE_SETTINGS, NN_SETTINGS
+from drake_teleop.tasks.valve.fits import (
+    ITERATIVE_SETTINGS,
+    NN_SETTINGS,
+    cached_flow_fit,
+    fit_data_hash,
+)
 from drake_teleop.tasks.valve.script import to_waypoints
 from drake_teleop.tasks.valve.trial_setup import (
     GRIPPER_KD,
@@ -69,10 +74,18 @@ METHODS = ("iterative", "nn", "direct")
 SETTLE_S = 0.5
 
 
-def fit_task_mapping(task: TaskConfig, method: str, base: Path | None = None):
+def fit_task_mapping(task: TaskConfig, method: str, base: Path | None = None, *, cache_dir=None):
     """The local -> remote mapping of ``method``: fitted on the task's frames and via steps
     (:func:`~drake_teleop.tasks.schema.geometry.fit_poses`) with the valve experiment's
-    settings, or the fixed transform between the robot bases (``direct``)."""
+    settings, or the fixed transform between the robot bases (``direct``).
+
+    Args:
+        cache_dir: the NN mapping cache (default
+            :func:`~drake_teleop.tasks.valve.fits.default_cache_dir`; ``False``: none). An
+            entry is keyed by the fit data and settings and checked against them
+            (:func:`~drake_teleop.tasks.valve.fits.cached_flow_fit`), so trials of one
+            layout train once.
+    """
     if method == "direct":
         X = task.remote.base.transform().multiply(task.local.base.transform().inverse())
         return DirectMapping(X.rotation().ToQuaternion().wxyz(), X.translation())
@@ -80,8 +93,12 @@ def fit_task_mapping(task: TaskConfig, method: str, base: Path | None = None):
     if method == "iterative":
         return IterativeMapping.fit(local, remote, **ITERATIVE_SETTINGS)
     if method == "nn":
-        # A stop request (Ctrl-C) ends training early (an unconverged mapping).
-        return FlowMapping.fit(local, remote, callback=interrupt.raise_if_requested, **NN_SETTINGS)
+        # A stop request (Ctrl-C) ends training early (an unconverged mapping, not cached).
+        settings = dict(NN_SETTINGS)
+        mapping, _ = cached_flow_fit(
+            local, remote, settings, fit_data_hash(local, remote, settings), cache_dir=cache_dir
+        )
+        return mapping
     raise ValueError(f"unknown method {method!r}; choose from {METHODS}")
 
 
@@ -257,6 +274,7 @@ def run_task_trial(
     extensions=(),
     t_max: float | None = None,
     on_fitted=None,
+    cache_dir=None,
 ) -> dict | None:
     """One trial of ``task`` with ``method`` and the ideal scripted operator.
 
@@ -274,6 +292,7 @@ def run_task_trial(
             default: the plan's durations and timeouts.
         on_fitted: called with the fitted mapping before the simulation (a recording
             keeps it beside the episode).
+        cache_dir: the NN mapping cache (:func:`fit_task_mapping`).
 
     Returns:
         JSON-ready metrics: ``success`` (every predicate on the remote side),
@@ -292,7 +311,7 @@ def run_task_trial(
     if task.events:
         raise TaskError("events: a task trial does not move servoed objects yet")
     wall0 = time.perf_counter()
-    mapping = fit_task_mapping(task, method, base)
+    mapping = fit_task_mapping(task, method, base, cache_dir=cache_dir)
     if interrupt.requested():
         return None
     if on_fitted is not None:

@@ -245,7 +245,9 @@ def format_task_table(summary: dict) -> str:
 TRIAL_STATUSES = ("ok", "failed", "interrupted", "not_run")
 
 
-def _one_trial(task, method, k, tp, base, task_file, seed, recording) -> dict | None:
+def _one_trial(
+    task, method, k, tp, base, task_file, seed, recording, cache_dir=None
+) -> dict | None:
     """Trial ``k`` of ``method`` (:func:`run_task_trial` on the perturbed task), recorded
     as an episode when there is a ``recording``."""
     trial_task = perturb_task(task, tp)
@@ -261,6 +263,7 @@ def _one_trial(task, method, k, tp, base, task_file, seed, recording) -> dict | 
             stiffness_scale=tp.operator_stiffness_scale,
             extensions=extensions,
             on_fitted=fitted.append,
+            cache_dir=cache_dir,
         )
     except BaseException:  # a trial that raised is no episode
         if recording is not None:
@@ -310,6 +313,7 @@ def run_task_trials(
     seed: int | None = None,
     progress: bool = True,
     recording: Recording | None = None,
+    cache_dir=None,
 ) -> dict:
     """Each trial of ``trial_params`` with each of ``methods`` (trial ``k`` is the same
     task for every method), and ``summary.json`` in ``out``.
@@ -323,7 +327,9 @@ def run_task_trials(
     finished trial is an episode of its dataset (its metadata:
     :func:`~drake_teleop.tasks.pick.record.episode_metadata`; its fitted mapping beside
     it), the episode's index in the trial's metrics; a trial that raised or was stopped
-    is none. The dataset is finalized however the run ends.
+    is none. The dataset is finalized however the run ends. ``cache_dir``: the NN
+    mapping cache (:func:`~drake_teleop.tasks.pick.trial.fit_task_mapping`; ``False``:
+    none).
 
     Returns:
         The summary as written: ``task``, ``task_file``, ``runner``, ``complete``,
@@ -347,7 +353,7 @@ def run_task_trials(
                     record["status"] = "not_run"
                     continue
                 try:
-                    r = _one_trial(task, method, k, tp, base, task_file, seed, recording)
+                    r = _one_trial(task, method, k, tp, base, task_file, seed, recording, cache_dir)
                 except Exception as e:  # one trial's failure must not end the run
                     record.update(
                         status="failed", error=f"{type(e).__name__}: {' '.join(str(e).split())}"

@@ -229,17 +229,58 @@ def fit_mapping(
     if method != "nn":
         raise ValueError(f"unknown method {method!r}; choose from {METHODS}")
     settings = {**NN_SETTINGS, **(nn_settings or {})}
+    return cached_flow_fit(
+        local, remote, settings, scene_hash(scene, settings), cache_dir=cache_dir,
+        progress=progress,
+    )  # fmt: skip
+
+
+def fit_data_hash(local, remote, settings: dict) -> str:
+    """A short stable hash of fit data and settings: the first half of the cache key of a
+    mapping fitted on poses that no valve scene names (a task's frames)."""
+
+    def arrays(poses) -> list:
+        w = poses.orientation_weights
+        return [
+            np.asarray(poses.positions).tolist(),
+            np.asarray(poses.quaternions).tolist(),
+            None if w is None else np.asarray(w).tolist(),
+        ]
+
+    blob = json.dumps(
+        {"local": arrays(local), "remote": arrays(remote), "settings": settings},
+        sort_keys=True,
+        default=float,
+    )
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def cached_flow_fit(
+    local, remote, settings: dict, data_hash: str, *, cache_dir=None, progress: bool = False
+):
+    """The NN mapping fitted on ``local`` -> ``remote`` with ``settings``, from the cache
+    when a valid entry is there (:func:`check_entry`), else trained and stored (only if
+    it converged).
+
+    Args:
+        data_hash: the first half of the cache key (:func:`scene_hash` of a valve scene,
+            :func:`fit_data_hash` of other fit data).
+        cache_dir: the cache (default :func:`default_cache_dir`); ``False``: no cache.
+        progress: show the training progress bar.
+
+    Returns:
+        ``(mapping, info)`` as :func:`fit_mapping`'s.
+    """
     info: dict = {"cached": False, "path": None}
     path = None
     if cache_dir is not False:
         cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-        key = cache_key(scene, settings)
+        key = f"{data_hash}_{versions_hash()}"
         path = cache_dir / f"flow_{key}.npz"
         candidates = [path] if path.is_file() else []
-        # Entries of this scene and settings written by other versions: stale.
-        scene_part = key.split("_")[0]
-        candidates += [p for p in sorted(cache_dir.glob(f"flow_{scene_part}_*.npz")) if p != path]
-        old_layout = cache_dir / f"flow_{scene_part}.npz"  # before CACHE_VERSION 2
+        # Entries of these fit data and settings written by other versions: stale.
+        candidates += [p for p in sorted(cache_dir.glob(f"flow_{data_hash}_*.npz")) if p != path]
+        old_layout = cache_dir / f"flow_{data_hash}.npz"  # before CACHE_VERSION 2
         candidates += [old_layout] if old_layout.is_file() else []
         for p in candidates:
             if p == old_layout:
