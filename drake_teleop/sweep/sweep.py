@@ -28,6 +28,7 @@ import traceback
 from pathlib import Path
 
 from drake_teleop.common import interrupt
+from drake_teleop.common.dask_cluster import dask_client, warm_up
 from drake_teleop.sweep.results import (
     Results,
     check_folder,
@@ -240,10 +241,6 @@ def _run_pick(task: dict, folder: Path) -> dict:
     return {**out, **{k: metrics[k] for k in PICK_ROW_METRICS}}
 
 
-def _warm_up() -> None:
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-
-
 def _overhead(rows: list[dict], received: dict[str, float]) -> float:
     """Mean engine time per trial: the idle gap before each trial on its worker (after
     the worker's first trial) plus the delivery of its row to the client."""
@@ -293,23 +290,6 @@ def flatten(metrics: dict, prefix: str = "") -> dict:
 
 # ----------------------------------------------------------------------------------------
 # Running
-
-
-def _client(workers: int, address: str | None):
-    from distributed import Client, LocalCluster
-
-    if address:
-        return Client(address), None
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    # One single-threaded process per worker: the simulations hold the GIL.
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=40,
-    )
-    return Client(cluster), cluster
 
 
 def run_sweep(
@@ -372,13 +352,13 @@ def run_sweep(
     t0 = time.perf_counter()
     task_wall = 0.0
     if todo:
-        client, cluster = _client(workers, address)
+        client, cluster = dask_client(workers, address)
         n_workers = len(client.scheduler_info()["workers"])
         received: dict[str, float] = {}
         ran: list[dict] = []
         try:
             # Imports once per worker, before the clock of the trials starts.
-            client.run(_warm_up)
+            client.run(warm_up)
             startup = time.perf_counter() - t0
             fits = {}
             futures = []
