@@ -25,7 +25,7 @@ from drake_teleop.recording.dataset import EPISODES_FILE, REPO_ID, read_episode_
 from drake_teleop.recording.playback import HandTargetTrajectory
 from drake_teleop.robots import load_robot
 from drake_teleop.tasks.valve import scene as valve_scene
-from drake_teleop.tasks.valve.episodes.transport_layouts import (
+from drake_teleop.tasks.valve.episodes.transport.layouts import (
     Layout,
     apply_layout,
     check_layout,
@@ -33,14 +33,14 @@ from drake_teleop.tasks.valve.episodes.transport_layouts import (
     layout_targets,
     sample_layouts,
 )
-from drake_teleop.tasks.valve.episodes.transport_mapping import (
+from drake_teleop.tasks.valve.episodes.transport.mapping import (
     MappedHandTargetTrajectory,
     fit_transport,
     map_samples,
 )
-from drake_teleop.tasks.valve.episodes.transport_rigid import gripper_events, rigid_path
-from drake_teleop.tasks.valve.episodes.transport_run import TransportOptions, check_transport_out
-from drake_teleop.tasks.valve.episodes.transport_source import (
+from drake_teleop.tasks.valve.episodes.transport.rigid import gripper_events, rigid_path
+from drake_teleop.tasks.valve.episodes.transport.run import TransportOptions, check_transport_out
+from drake_teleop.tasks.valve.episodes.transport.source import (
     SourceEpisode,
     TransportError,
     check_valve_episode,

@@ -16,9 +16,9 @@ from drake_teleop.cli.options.values import non_negative_int, positive_int
 from drake_teleop.common import interrupt
 from drake_teleop.common.errors import EXIT_INTERRUPTED
 from drake_teleop.recording.dataset import INSTALL_HINT
-from drake_teleop.tasks.valve.episodes.transport_layouts import Layout
-from drake_teleop.tasks.valve.episodes.transport_run import TransportOptions, run_transport
-from drake_teleop.tasks.valve.episodes.transport_source import BASELINES, METHODS, TransportError
+from drake_teleop.tasks.valve.episodes.transport.layouts import Layout
+from drake_teleop.tasks.valve.episodes.transport.run import TransportOptions, run_transport
+from drake_teleop.tasks.valve.episodes.transport.source import BASELINES, METHODS, TransportError
 
 EPILOG = (
     "Valve task only. Each layout moves the remote valve block (position and yaw, within "

@@ -12,7 +12,7 @@ from pydrake.math import RigidTransform
 
 from drake_teleop.mappings import quaternion as quat
 from drake_teleop.mappings.poses import Poses
-from drake_teleop.tasks.valve.episodes.transport_source import SourceEpisode, TransportError
+from drake_teleop.tasks.valve.episodes.transport.source import SourceEpisode, TransportError
 from drake_teleop.tasks.valve.scene.checks import check_scene
 from drake_teleop.tasks.valve.scene.config import SceneError, ValveSceneConfig
 from drake_teleop.tasks.valve.scene.geometry import base_transform, handle_end_transforms

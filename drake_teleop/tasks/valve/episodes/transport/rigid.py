@@ -8,7 +8,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_teleop.mappings import quaternion as quat
-from drake_teleop.tasks.valve.episodes.transport_source import TransportError
+from drake_teleop.tasks.valve.episodes.transport.source import TransportError
 
 __all__ = ["gripper_events", "rigid_path"]
 

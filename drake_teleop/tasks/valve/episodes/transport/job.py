@@ -5,7 +5,7 @@ layout by one method or baseline, executed in physics and judged.
 writes nothing: it returns the run's summary entry and, when the run executed, the
 episode to save (its frames, as the recorder sampled them, its metadata, its mappings).
 So it runs the same in the command's process and on a Dask worker, and the command's
-process alone writes the dataset (:mod:`.transport_run`).
+process alone writes the dataset (:mod:`.run`).
 """
 
 from __future__ import annotations
@@ -21,20 +21,24 @@ from drake_teleop.recording.playback import HandTargetTrajectory
 from drake_teleop.recording.recorder import RecordingExtension
 from drake_teleop.recording.recording_config import RecordConfig
 from drake_teleop.tasks.valve.episodes.record import episode_metadata
-from drake_teleop.tasks.valve.episodes.transport import run_config, run_transported, target_accel
-from drake_teleop.tasks.valve.episodes.transport_layouts import (
+from drake_teleop.tasks.valve.episodes.transport.execute import (
+    run_config,
+    run_transported,
+    target_accel,
+)
+from drake_teleop.tasks.valve.episodes.transport.layouts import (
     Layout,
     apply_layout,
     check_layout,
     layout_poses,
     layout_targets,
 )
-from drake_teleop.tasks.valve.episodes.transport_mapping import (
+from drake_teleop.tasks.valve.episodes.transport.mapping import (
     MappedHandTargetTrajectory,
     fit_transport,
 )
-from drake_teleop.tasks.valve.episodes.transport_rigid import rigid_path
-from drake_teleop.tasks.valve.episodes.transport_source import SourceEpisode, TransportError
+from drake_teleop.tasks.valve.episodes.transport.rigid import rigid_path
+from drake_teleop.tasks.valve.episodes.transport.source import SourceEpisode, TransportError
 from drake_teleop.tasks.valve.fits import direct_mapping
 from drake_teleop.tasks.valve.scene.config import SceneError
 from drake_teleop.tasks.valve.scene.geometry import grasp_transforms

@@ -11,7 +11,7 @@ from drake_teleop.mappings import quaternion as quat
 from drake_teleop.mappings.poses import Poses
 from drake_teleop.recording.playback import HandTargetTrajectory
 from drake_teleop.tasks.valve import fits as valve_fits
-from drake_teleop.tasks.valve.episodes.transport_source import METHODS
+from drake_teleop.tasks.valve.episodes.transport.source import METHODS
 from drake_teleop.tasks.valve.experiment_config import (
     IterativeFitConfig,
     NNFitConfig,

@@ -1,5 +1,5 @@
 """``drake-teleop transport``'s run: recorded valve episodes x new layouts x methods, each
-transported and executed in physics (:mod:`.transport_job`), in this process or on the
+transported and executed in physics (:mod:`.job`), in this process or on the
 workers of a Dask cluster; a ``summary.json`` and a LeRobot dataset of the transported
 episodes, written by this process alone, in the plan's order; a rerun into the same
 folder resumes.
@@ -15,7 +15,7 @@ the failure's cause. A layout that cannot be reached runs nothing and records no
 it counts as a failure (``unreachable``) in the summary.
 
 A run is known across commands by its source dataset and episode, its layout's index and
-values and its method (:func:`~.transport_job.run_key`): a command into a folder that
+values and its method (:func:`~.job.run_key`): a command into a folder that
 holds a transport made with the same sampler options (seed, ranges, jitters, the rigid
 baseline's interpolation) runs only the runs the folder lacks and appends their episodes;
 other options are refused unless ``force`` replaces the folder's transport.
@@ -40,15 +40,15 @@ from drake_teleop.common.machine import machine_summary
 from drake_teleop.common.out_dir import check_out_dir
 from drake_teleop.recording.dataset import EpisodeWriter, open_dataset
 from drake_teleop.recording.playback import HandTargetTrajectory
-from drake_teleop.tasks.valve.episodes.transport import target_accel
-from drake_teleop.tasks.valve.episodes.transport_job import (
+from drake_teleop.tasks.valve.episodes.transport.execute import target_accel
+from drake_teleop.tasks.valve.episodes.transport.job import (
     TransportJob,
     run_job,
     run_key,
     source_layout,
 )
-from drake_teleop.tasks.valve.episodes.transport_layouts import Layout, sample_layouts
-from drake_teleop.tasks.valve.episodes.transport_source import (
+from drake_teleop.tasks.valve.episodes.transport.layouts import Layout, sample_layouts
+from drake_teleop.tasks.valve.episodes.transport.source import (
     BASELINES,
     TransportError,
     load_source,

@@ -13,14 +13,14 @@ Two ways to move the path there:
 * **a mapping** (``iterative`` or ``nn``): fitted from the source grasps to the new ones
   with the valve runner's fit settings, evaluated as the playback runs: positions through
   ``phi_x``, orientations through ``g``, velocities through ``J`` (and ``W``), the gripper
-  command and the timing unchanged (:class:`~.transport_mapping.MappedHandTargetTrajectory`);
+  command and the timing unchanged (:class:`~.mapping.MappedHandTargetTrajectory`);
 * **the rigid baseline** (MimicGen's per-segment transforms): the path cut at the grasp
   and release events of the gripper command, each segment moved rigidly with the valve it
   acts on (the one grasped at the segment's grasp: the approach before it, the turn after
   it, and the retreat after a release belongs to the next grasp's valve, the last one to
   the last valve), and a linear interpolation of a configurable length inserted between
   consecutive segments, from where the one ends to where the next begins
-  (:func:`~.transport_rigid.rigid_path`).
+  (:func:`~.rigid.rigid_path`).
 
 The transported path is then executed in physics: the recorded trial is rebuilt as
 ``drake-teleop replay`` rebuilds it, as a direct-mapping bilateral run whose local robot
@@ -32,10 +32,10 @@ local hand and the remote robot, so what moves the motion to the new layout is t
 transport alone. Success is the valve task's predicate: every task valve turned at least
 :data:`~drake_teleop.tasks.valve.metrics.SUCCESS_ANGLE_DEG`.
 
-The source episode is :mod:`.transport_source`'s, the layouts :mod:`.transport_layouts`',
-the mapping :mod:`.transport_mapping`'s and the baseline :mod:`.transport_rigid`'s; this
-module executes a transported path. :mod:`.transport_job` runs one (episode, layout,
-method) anywhere, a Dask worker included, and :mod:`.transport_run` runs episodes x
+The source episode is :mod:`.source`'s, the layouts :mod:`.layouts`',
+the mapping :mod:`.mapping`'s and the baseline :mod:`.rigid`'s; this
+module executes a transported path. :mod:`.job` runs one (episode, layout,
+method) anywhere, a Dask worker included, and :mod:`.run` runs episodes x
 layouts x methods, resumes, and writes the summary and the dataset.
 """
 
@@ -48,8 +48,8 @@ import numpy as np
 from drake_teleop.recording.playback import playback_operator_factory
 from drake_teleop.recording.recording_config import RecordConfig
 from drake_teleop.tasks.valve import fits as valve_fits
-from drake_teleop.tasks.valve.episodes.transport_layouts import Layout, apply_layout
-from drake_teleop.tasks.valve.episodes.transport_source import SourceEpisode
+from drake_teleop.tasks.valve.episodes.transport.layouts import Layout, apply_layout
+from drake_teleop.tasks.valve.episodes.transport.source import SourceEpisode
 from drake_teleop.tasks.valve.experiment_config import OutputConfig
 from drake_teleop.tasks.valve.trial import run_trial
 
