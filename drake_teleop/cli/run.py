@@ -17,19 +17,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import sys
 from pathlib import Path
 
 from pydrake.common.yaml import yaml_dump_typed
 
 from drake_teleop.cli import valve as valve_cli
-from drake_teleop.cli.options.output import prepare_out_dir
+from drake_teleop.cli.options.output import prepare_out_dir, report_trials, trials_exit_status
 from drake_teleop.cli.options.record import record_config_from_args
 from drake_teleop.common import interrupt
 from drake_teleop.common.errors import (
-    EXIT_FAILED_TRIALS,
-    EXIT_INTERRUPTED,
-    EXIT_OK,
     EXIT_STATUS_HELP,
     InputError,
 )
@@ -232,18 +228,9 @@ def _run_pick(args: argparse.Namespace, task, path: Path) -> int:
     if summary["methods"]:
         print(f"task {task.name!r}, {n_trials} trial(s) per method, ideal scripted operator")
         print(format_task_table(summary))
-    for r in summary["trials"]:
-        if r["status"] == "failed":
-            print(f"{r['method']} trial {r['trial_index']} failed: {r['error']}", file=sys.stderr)
-    c = summary["trial_counts"]
-    print(
-        f"\nwrote {out / 'summary.json'}: {c['ok']} trial(s) ok, {c['failed']} failed, "
-        f"{c['interrupted']} interrupted, {c['not_run']} not run"
-    )
+    report_trials(summary, out)
     if recording is not None:
         episodes = [r for rows in summary["trial_metrics"].values() for r in rows]
         saved = sum(r.get("episode_index") is not None for r in episodes)
         print(f"recorded {saved} episode(s) into {recording.root}")
-    if stopped:
-        return EXIT_INTERRUPTED
-    return EXIT_FAILED_TRIALS if c["failed"] else EXIT_OK
+    return trials_exit_status(summary, stopped)

@@ -11,7 +11,7 @@ from pathlib import Path
 from pydrake.common.yaml import yaml_dump_typed
 
 from drake_teleop.cli.options.link import add_link_arguments
-from drake_teleop.cli.options.output import prepare_out_dir
+from drake_teleop.cli.options.output import prepare_out_dir, report_trials, trials_exit_status
 from drake_teleop.cli.options.robots import add_robot_arguments
 from drake_teleop.cli.options.values import (
     add_no_limits_argument,
@@ -21,8 +21,6 @@ from drake_teleop.cli.options.values import (
 from drake_teleop.common import interrupt
 from drake_teleop.common.config_io import load_typed_text
 from drake_teleop.common.errors import (
-    EXIT_FAILED_TRIALS,
-    EXIT_INTERRUPTED,
     EXIT_OK,
     EXIT_STATUS_HELP,
 )
@@ -352,21 +350,11 @@ def run(args: argparse.Namespace) -> int:
         finally:
             manifest.finish(status)
         _report(summary, out)
-    counts = summary["trial_counts"]
-    if stopped:
-        return EXIT_INTERRUPTED
-    return EXIT_FAILED_TRIALS if counts["failed"] else EXIT_OK
+    return trials_exit_status(summary, stopped)
 
 
 def _report(summary: dict, out: Path) -> None:
     print()
     if summary["methods"]:
         print(format_table(summary))
-    for r in summary["trials"]:
-        if r["status"] == "failed":
-            print(f"{r['method']} trial {r['trial_index']} failed: {r['error']}", file=sys.stderr)
-    c = summary["trial_counts"]
-    print(
-        f"\nwrote {out / 'summary.json'}: {c['ok']} trial(s) ok, {c['failed']} failed, "
-        f"{c['interrupted']} interrupted, {c['not_run']} not run"
-    )
+    report_trials(summary, out)

@@ -3,10 +3,11 @@ path can be a folder at all is :mod:`drake_teleop.common.out_dir`'s to decide.""
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
-from drake_teleop.common.errors import InputError
+from drake_teleop.common.errors import EXIT_FAILED_TRIALS, EXIT_INTERRUPTED, EXIT_OK, InputError
 from drake_teleop.common.out_dir import check_out_dir, make_out_dir
 
 
@@ -41,3 +42,23 @@ def prepare_out_dir(out: Path | None, force: bool, *, command: str) -> Path:
             "--out or pass --force to write into it (files of the same names are replaced)"
         )
     return make_out_dir(out)
+
+
+def report_trials(summary: dict, out: Path) -> None:
+    """Prints what a set of trials left in its ``summary.json``: each failed trial's error
+    (stderr) and the counts by status."""
+    for r in summary["trials"]:
+        if r["status"] == "failed":
+            print(f"{r['method']} trial {r['trial_index']} failed: {r['error']}", file=sys.stderr)
+    c = summary["trial_counts"]
+    print(
+        f"\nwrote {out / 'summary.json'}: {c['ok']} trial(s) ok, {c['failed']} failed, "
+        f"{c['interrupted']} interrupted, {c['not_run']} not run"
+    )
+
+
+def trials_exit_status(summary: dict, stopped: bool) -> int:
+    """A trial command's exit status: stopped by a signal, some trial failed, or all ok."""
+    if stopped:
+        return EXIT_INTERRUPTED
+    return EXIT_FAILED_TRIALS if summary["trial_counts"]["failed"] else EXIT_OK
