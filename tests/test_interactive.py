@@ -31,6 +31,31 @@ def _command(*args):
     return [sys.executable, "-m", "drake_teleop.cli", "interactive", *args]
 
 
+def _run_session(args, signal_name=None, *, after_s=1.0, wait_for="simulating"):
+    """Runs ``drake-teleop interactive ARGS`` to its end, or sends it ``signal_name``
+    ``after_s`` seconds after it prints a line starting with ``wait_for`` (its
+    simulation's start); ``(exit status, stderr, when the signal was sent or None)``."""
+    import signal
+
+    proc = subprocess.Popen(
+        _command(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    t_signal = None
+    try:
+        if signal_name is not None:
+            for line in proc.stdout:
+                if line.startswith(wait_for):
+                    break
+            time.sleep(after_s)
+            proc.send_signal(getattr(signal, signal_name))
+            t_signal = time.monotonic()
+        _, stderr = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return proc.returncode, stderr, t_signal
+
+
 def _angle_deg(a, b) -> float:
     c = a @ b / (np.linalg.norm(a) * np.linalg.norm(b))
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
@@ -247,7 +272,6 @@ def test_a_recorded_session_is_one_episode_that_loads_back(tmp_path, how, durati
     it ends by its duration or by a signal, with a frame every 1/30 s of simulated time
     whose recorded states are the session's logs at that time (0.5 s: ten 50 ms steps
     summed would fall short of 0.5 by a rounding error and lose the frame at 0.5 s)."""
-    import signal
 
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -257,21 +281,8 @@ def test_a_recorded_session_is_one_episode_that_loads_back(tmp_path, how, durati
     args = ["--no-wait", "--port", "0", "--method", "direct", "--record", "--out", str(out)]
     if how == "duration":
         args += ["--duration", str(duration)]
-    proc = subprocess.Popen(
-        _command(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
-    try:
-        if how != "duration":
-            for line in proc.stdout:
-                if line.startswith("simulating"):
-                    break
-            time.sleep(2.0)
-            proc.send_signal(getattr(signal, how))
-        _, stderr = proc.communicate(timeout=300)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == (0 if how == "duration" else 130), stderr
+    rc, stderr, _ = _run_session(args, None if how == "duration" else how, after_s=2.0)
+    assert rc == (0 if how == "duration" else 130), stderr
     summary = json.loads((out / "summary.json").read_text())
     sim_s = summary["duration"]["sim_time_s"]
     if how == "duration":
@@ -396,28 +407,12 @@ def test_the_operator_reads_the_page_controls_into_its_state():
 @pytest.mark.parametrize("how", ["duration", "SIGINT", "SIGTERM"])
 @pytest.mark.slow
 def test_the_session_ends_by_duration_or_a_signal_and_writes_its_outputs(tmp_path, how):
-    import signal
 
     out = tmp_path / "out"
     args = ["--no-wait", "--port", "0", "--method", "direct", "--out", str(out)]
     if how == "duration":
         args += ["--duration", "0.3"]
-    proc = subprocess.Popen(
-        _command(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
-    try:
-        if how != "duration":
-            for line in proc.stdout:
-                if line.startswith("simulating"):
-                    break
-            time.sleep(1.0)
-            proc.send_signal(getattr(signal, how))
-            t_signal = time.monotonic()
-        _, stderr = proc.communicate(timeout=300)
-        rc = proc.returncode
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    rc, stderr, t_signal = _run_session(args, None if how == "duration" else how, after_s=1.0)
     summary = json.loads((out / "summary.json").read_text())
     sim_s = summary["duration"]["sim_time_s"]
     manifest = json.loads((out / "manifest.json").read_text())
@@ -451,25 +446,10 @@ def test_the_session_ends_by_duration_or_a_signal_and_writes_its_outputs(tmp_pat
 
 @pytest.mark.slow
 def test_sigterm_while_waiting_for_a_page_writes_an_empty_incomplete_session(tmp_path):
-    import signal
-
     out = tmp_path / "out"
-    proc = subprocess.Popen(
-        _command("--port", "0", "--method", "direct", "--out", str(out)),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        for line in proc.stdout:
-            if line.startswith("waiting for a browser"):
-                break
-        proc.send_signal(signal.SIGTERM)
-        _, stderr = proc.communicate(timeout=300)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 130, stderr
+    args = ["--port", "0", "--method", "direct", "--out", str(out)]
+    rc, stderr, _ = _run_session(args, "SIGTERM", after_s=0.0, wait_for="waiting for a browser")
+    assert rc == 130, stderr
     assert "drake-teleop interactive: SIGTERM: stopping" in stderr and "Traceback" not in stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["stop_reason"] == "interrupted (SIGTERM) before a page connected"
